@@ -1,0 +1,171 @@
+"""Load the finger MJCF and build variants of it through ``mujoco.MjSpec``.
+
+Every option is an argument of :func:`load_model`; nothing is a module global.
+Variants are MjSpec edits of the one ``models/finger.xml``, never copies of it.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from collections.abc import Mapping
+
+import mujoco
+
+from mjx_finger import constants as C
+
+MODELS_DIR = pathlib.Path(__file__).resolve().parents[1] / "models"
+FINGER_XML = MODELS_DIR / "finger.xml"
+
+
+class ModelError(ValueError):
+    """A model file or a model option is unusable; the message says what to do."""
+
+
+def _parse_spec(path: pathlib.Path) -> mujoco.MjSpec:
+    if not path.exists():
+        raise FileNotFoundError(
+            f"MJCF file not found: {path}. Pass an existing file, or omit `path` to use the "
+            f"bundled finger ({FINGER_XML})."
+        )
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as err:  # MuJoCo's XML/compile errors
+        raise ModelError(f"cannot parse MJCF {path}: {err}. Fix the XML (or regenerate it with "
+                         f"`python models/build_finger.py`).") from err
+
+
+def _require(spec: mujoco.MjSpec, kind: str, name: str):
+    element = getattr(spec, kind)(name)
+    if element is None:
+        raise ModelError(f"the model has no {kind} named {name!r}; this API needs the finger's "
+                         f"element names ({', '.join(C.TENDONS)}; {', '.join(C.JOINTS)}).")
+    return element
+
+
+def _check_keys(what: str, given: Mapping, allowed) -> None:
+    unknown = [k for k in given if k not in allowed]
+    if unknown:
+        raise ModelError(f"unknown {what} {unknown}; expected some of {list(allowed)}")
+
+
+def scale_moment_arm(spec: mujoco.MjSpec, tendon: str, joint: str, scale: float) -> None:
+    """Scale the pulley radius of ``tendon`` at ``joint`` (and its sites) by ``scale``.
+
+    The moment arm of a pulley-routed tendon is exactly the pulley radius, so this
+    scales the arm.  The ED at the DIP is routed by its T-strings, whose sites are
+    scaled about the DIP axis instead (an approximate scaling of that arm).
+    """
+    if not (scale > 0 and math.isfinite(scale)):
+        raise ModelError(f"moment-arm scale for {tendon}@{joint} must be a positive number, got {scale}")
+    if tendon == "ED" and joint == "DIP":
+        i = 1
+        while (site := spec.site(f"ED_T{i}_insertion")) is not None:
+            site.pos = [p * scale for p in site.pos]
+            i += 1
+        return
+    geom = spec.geom(f"{tendon}_{joint}_pulley")
+    if geom is None:
+        raise ModelError(f"tendon {tendon} does not cross joint {joint} over a pulley; "
+                         f"crossings: {[(t, j) for j in C.JOINTS for t in C.MOMENT_ARMS_M[j]]}")
+    geom.size = [geom.size[0] * scale, geom.size[1], geom.size[2]]
+    # The in/side sites live in the parent body around the joint axis, the out site
+    # in the child body (whose origin is the joint axis).
+    axis_x = {"MCP": 0.0, "PIP": C.LENGTHS_M[0], "DIP": C.LENGTHS_M[1]}[joint]
+    for part in ("in", "side"):
+        site = spec.site(f"{tendon}_{joint}_{part}")
+        x, y, z = site.pos
+        site.pos = [axis_x + (x - axis_x) * scale, y, z * scale]
+    site = spec.site(f"{tendon}_{joint}_out")
+    site.pos = [p * scale for p in site.pos]
+
+
+def load_spec(
+    path: str | pathlib.Path | None = None,
+    *,
+    damping_nms: Mapping[str, float] | None = None,
+    masses_kg: Mapping[str, float] | None = None,
+    joint_range_deg: Mapping[str, tuple[float, float]] | None = None,
+    moment_arm_scale: Mapping[str | tuple[str, str], float] | None = None,
+    max_force_n: Mapping[str, float] | None = None,
+    timestep_s: float | None = None,
+) -> mujoco.MjSpec:
+    """The finger as an editable ``MjSpec``, with the options of :func:`load_model` applied."""
+    spec = _parse_spec(pathlib.Path(path) if path is not None else FINGER_XML)
+    for name in C.TENDONS:
+        _require(spec, "tendon", name)
+        _require(spec, "actuator", name)
+    for name in C.JOINTS:
+        _require(spec, "joint", name)
+
+    if timestep_s is not None:
+        if not (timestep_s > 0 and math.isfinite(timestep_s)):
+            raise ModelError(f"timestep_s must be > 0, got {timestep_s}")
+        spec.option.timestep = timestep_s
+    if damping_nms:
+        _check_keys("joint(s) in damping_nms", damping_nms, C.JOINTS)
+        for joint, value in damping_nms.items():
+            if not (value >= 0 and math.isfinite(value)):
+                raise ModelError(f"damping for {joint} must be >= 0 N*m*s/rad, got {value}")
+            old = spec.joint(joint).damping
+            spec.joint(joint).damping = [float(value), *old[1:]]
+    if masses_kg:
+        _check_keys("body(ies) in masses_kg", masses_kg, C.BODIES)
+        for body_name, mass in masses_kg.items():
+            if not (mass > 0 and math.isfinite(mass)):
+                raise ModelError(f"mass of {body_name} must be > 0 kg, got {mass}")
+            body = spec.body(body_name)
+            ratio = mass / body.mass  # rod inertia m*l^2/12 scales with the mass
+            body.mass = float(mass)
+            body.inertia = [i * ratio for i in body.inertia]
+    if joint_range_deg:
+        _check_keys("joint(s) in joint_range_deg", joint_range_deg, C.JOINTS)
+        for joint, (lo, hi) in joint_range_deg.items():
+            if not lo < hi:
+                raise ModelError(f"joint range of {joint} must have lower < upper, got ({lo}, {hi})")
+            spec.joint(joint).range = [math.radians(lo), math.radians(hi)]
+    if moment_arm_scale:
+        for key, scale in moment_arm_scale.items():
+            if isinstance(key, str) and key in C.TENDONS:
+                for joint in C.JOINTS:
+                    if key in C.MOMENT_ARMS_M[joint] or (key == "ED" and joint == "DIP"):
+                        scale_moment_arm(spec, key, joint, scale)
+            elif isinstance(key, tuple) and len(key) == 2:
+                scale_moment_arm(spec, key[0], key[1], scale)
+            else:
+                raise ModelError(f"moment_arm_scale key {key!r}: use a tendon name {C.TENDONS} "
+                                 f"or a (tendon, joint) pair such as ('FP', 'MCP')")
+    if max_force_n:
+        _check_keys("tendon(s) in max_force_n", max_force_n, C.TENDONS)
+        for tendon, value in max_force_n.items():
+            if not (value > 0 and math.isfinite(value)):
+                raise ModelError(f"max force of {tendon} must be > 0 N, got {value}")
+            spec.actuator(tendon).ctrlrange = [0.0, float(value)]
+    return spec
+
+
+def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except ValueError as err:
+        raise ModelError(f"the model does not compile: {err}") from err
+
+
+def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjModel:
+    """Load the finger as a compiled ``mujoco.MjModel``.
+
+    Args:
+      path: an MJCF file; default ``models/finger.xml``.
+      damping_nms: ``{"MCP": 0.1, ...}`` joint damping overrides (N*m*s/rad).
+      masses_kg: ``{"proximal": 0.15, ...}`` phalanx masses (kg); inertia scales along.
+      joint_range_deg: ``{"PIP": (-40, 120), ...}`` flexion limits (degrees).
+      moment_arm_scale: ``{"FP": 1.2}`` (every joint of a tendon) or
+        ``{("FP", "MCP"): 0.5}`` (one crossing): multiplies the pulley radius.
+      max_force_n: ``{"FS": 20.0}`` upper actuator limits (N).
+      timestep_s: the simulation/control step (s), default 0.001.
+
+    Raises:
+      FileNotFoundError: ``path`` does not exist.
+      ModelError: malformed MJCF, missing finger elements, or an invalid option.
+    """
+    return compile_spec(load_spec(path, **options))

@@ -1,0 +1,53 @@
+"""Tendon moment arms ``-dL/dq`` (m; + flexes, - extends), from C MuJoCo or MJX."""
+
+from __future__ import annotations
+
+import jax
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from mjx_finger import constants as C
+
+
+def _finger_dofs(m) -> list[int]:
+    return [m.joint(j).dofadr[0] for j in C.JOINTS] if isinstance(m, mujoco.MjModel) else None
+
+
+def moment_arms_c(m: mujoco.MjModel, q_rad) -> np.ndarray:
+    """Moment arms at joint angles ``q_rad [N, 3]`` -> ``[N, 4 tendons, 3 joints]`` (m)."""
+    q_rad = np.atleast_2d(np.asarray(q_rad, dtype=float))
+    d = mujoco.MjData(m)
+    qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
+    dofs = _finger_dofs(m)
+    tendons = [m.tendon(t).id for t in C.TENDONS]
+    out = np.empty((len(q_rad), len(C.TENDONS), len(C.JOINTS)))
+    jac = np.zeros((m.ntendon, m.nv))
+    for i, q in enumerate(q_rad):
+        d.qpos[qadr] = q
+        mujoco.mj_forward(m, d)
+        mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+        out[i] = -jac[np.ix_(tendons, dofs)]
+    return out
+
+
+def tendon_lengths_fn(mx: mjx.Model):
+    """``q_rad [3] -> tendon lengths [4]`` (m) in MJX (pure; jit/vmap/grad-able)."""
+    qadr = np.array([mx.jnt_qposadr[mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in C.JOINTS])
+    tendons = np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_TENDON, t) for t in C.TENDONS])
+
+    def lengths(q_rad):
+        d = mjx.make_data(mx)
+        d = d.replace(qpos=d.qpos.at[qadr].set(q_rad))
+        d = mjx.kinematics(mx, d)
+        d = mjx.com_pos(mx, d)
+        d = mjx.tendon(mx, d)
+        return d.ten_length[tendons]
+
+    return lengths
+
+
+def moment_arms_fn(mx: mjx.Model):
+    """``q_rad [3] -> moment arms [4, 3]`` (m) in MJX, by forward-mode autodiff of the lengths."""
+    jac = jax.jacfwd(tendon_lengths_fn(mx))
+    return lambda q_rad: -jac(q_rad)

@@ -1,0 +1,151 @@
+"""The MJCF: moment arms against the thesis' table, MJX vs C geometry, loading errors."""
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mjx_finger import constants as C
+from mjx_finger.model import ModelError, load_model
+from mjx_finger.moment_arms import moment_arms_c, moment_arms_fn
+
+
+def _grid(n_per_joint=13, margin_deg=0.0, dip_range_deg=None):
+    axes = []
+    for j in C.JOINTS:
+        lo, hi = C.JOINT_RANGE_DEG[j]
+        if j == "DIP" and dip_range_deg is not None:
+            lo, hi = dip_range_deg
+        axes.append(np.deg2rad(np.linspace(lo - margin_deg, hi + margin_deg, n_per_joint)))
+    return np.array(list(itertools.product(*axes)))
+
+
+@pytest.mark.parametrize("margin_deg", [0.0, 5.0])
+def test_pulley_arms_are_the_table_over_every_range(finger_model, margin_deg):
+    """Every pulley-routed arm equals the thesis' value over the whole range (and 5 deg beyond)."""
+    qs = _grid(margin_deg=margin_deg)
+    arms = moment_arms_c(finger_model, qs)  # [N, 4 tendons, 3 joints]
+    worst = 0.0
+    for ji, j in enumerate(C.JOINTS):
+        for ti, t in enumerate(C.TENDONS):
+            if t == "ED" and j != "MCP":
+                continue
+            target = C.MOMENT_ARMS_M[j].get(t, 0.0)
+            err = np.abs(arms[:, ti, ji] - target).max()
+            worst = max(worst, err)
+            assert err < 0.5e-3, f"{t}@{j}: max deviation {err * 1e3:.3f} mm"
+    # The pulleys never leave their cylinders, so the arms are exact, not just within 0.5 mm.
+    assert worst < 1e-9, worst
+
+
+def test_ed_ipj_coupling_follows_the_thesis_formula(finger_model):
+    qs = _grid(n_per_joint=17, dip_range_deg=(0.0, 60.0))
+    arms = moment_arms_c(finger_model, qs)
+    ed = C.TENDONS.index("ED")
+    dip_target = -C.ed_dip_arm_m(qs[:, 1])  # extending -> negative
+    dip_err = np.abs(arms[:, ed, 2] - dip_target).max()
+    pip_err = np.abs(arms[:, ed, 1] - C.MOMENT_ARMS_M["PIP"]["ED"]).max()
+    print(f"ED DIP arm max deviation {dip_err * 1e3:.3f} mm, ED PIP arm max deviation {pip_err * 1e3:.3f} mm")
+    assert dip_err < 2e-3
+    assert pip_err < 1e-3
+
+
+def test_mjx_tendon_geometry_matches_c_and_is_finite(finger_model, finger_mjx):
+    rng = np.random.default_rng(0)
+    lo = np.deg2rad([C.JOINT_RANGE_DEG[j][0] for j in C.JOINTS])
+    hi = np.deg2rad([C.JOINT_RANGE_DEG[j][1] for j in C.JOINTS])
+    qs = np.vstack([np.zeros(3), lo, hi, rng.uniform(lo, hi, size=(40, 3))])
+    arms_mjx = np.asarray(jax.vmap(moment_arms_fn(finger_mjx))(jnp.asarray(qs)))
+    assert np.all(np.isfinite(arms_mjx)), "NaN/inf tendon-length Jacobian in MJX"
+    arms_c = moment_arms_c(finger_model, qs)
+    np.testing.assert_allclose(arms_mjx, arms_c, atol=1e-9)
+
+
+def test_named_elements_exist(finger_model):
+    for t in C.TENDONS:
+        assert finger_model.tendon(t).id >= 0 and finger_model.actuator(t).id >= 0
+    for j in C.JOINTS:
+        assert finger_model.joint(j).id >= 0
+    assert finger_model.site("fingertip").id >= 0
+    np.testing.assert_allclose(finger_model.actuator_ctrlrange, [[0, C.MAX_TENDON_FORCE_N]] * 4)
+
+
+def test_inertial_parameters(finger_model):
+    for i, b in enumerate(C.BODIES):
+        body = finger_model.body(b)
+        assert body.mass[0] == pytest.approx(C.MASSES_KG[i])
+        assert body.inertia[1] == pytest.approx(C.INERTIAS_KG_M2[i])
+        assert body.ipos[0] == pytest.approx(C.LENGTHS_M[i] / 2)
+
+
+def test_missing_mjcf_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="MJCF file not found"):
+        load_model(tmp_path / "nope.xml")
+
+
+def test_malformed_mjcf_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body></mujoco>")
+    with pytest.raises(ModelError, match="cannot parse MJCF"):
+        load_model(bad)
+
+
+def test_mjcf_without_the_finger_is_a_clear_error(tmp_path):
+    other = tmp_path / "other.xml"
+    other.write_text("<mujoco><worldbody><geom size='1'/></worldbody></mujoco>")
+    with pytest.raises(ModelError, match="no tendon named 'FS'"):
+        load_model(other)
+
+
+def test_options_are_arguments(finger_model):
+    m = load_model(damping_nms={"PIP": 0.3}, masses_kg={"distal": 0.05},
+                   joint_range_deg={"DIP": (0, 90)}, max_force_n={"FS": 20.0}, timestep_s=0.002)
+    assert m.dof_damping[m.joint("PIP").dofadr[0]] == pytest.approx(0.3)
+    assert m.body("distal").mass[0] == pytest.approx(0.05)
+    assert m.body("distal").inertia[1] == pytest.approx(2 * finger_model.body("distal").inertia[1])
+    np.testing.assert_allclose(m.jnt_range[m.joint("DIP").id], np.deg2rad([0, 90]))
+    assert m.actuator("FS").ctrlrange[1] == 20.0
+    assert m.opt.timestep == 0.002
+    # the default model is untouched: options never leak between calls
+    assert load_model().dof_damping[m.joint("PIP").dofadr[0]] == pytest.approx(0.1)
+
+
+def test_moment_arm_scale_scales_the_arm():
+    m = load_model(moment_arm_scale={("FP", "MCP"): 0.5, "FS": 1.2})
+    arms = moment_arms_c(m, _grid(n_per_joint=5))
+    fp, fs = C.TENDONS.index("FP"), C.TENDONS.index("FS")
+    np.testing.assert_allclose(arms[:, fp, 0], 0.011, atol=1e-9)
+    np.testing.assert_allclose(arms[:, fp, 1], 0.021, atol=1e-9)
+    np.testing.assert_allclose(arms[:, fs, 0], 0.026 * 1.2, atol=1e-9)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"damping_nms": {"XYZ": 1.0}}, "unknown joint"),
+    ({"damping_nms": {"MCP": -1.0}}, "must be >= 0"),
+    ({"masses_kg": {"proximal": 0.0}}, "must be > 0"),
+    ({"joint_range_deg": {"PIP": (10, 0)}}, "lower < upper"),
+    ({"moment_arm_scale": {("FS", "DIP"): 2.0}}, "does not cross joint DIP"),
+    ({"moment_arm_scale": {"XX": 2.0}}, "moment_arm_scale key"),
+    ({"timestep_s": 0.0}, "timestep_s must be > 0"),
+])
+def test_bad_options_are_clear_errors(kwargs, match):
+    with pytest.raises(ModelError, match=match):
+        load_model(**kwargs)
+
+
+def test_generated_xml_is_up_to_date(tmp_path):
+    """models/finger.xml is exactly what models/build_finger.py produces."""
+    import importlib.util
+
+    from mjx_finger.model import FINGER_XML, MODELS_DIR
+
+    spec = importlib.util.spec_from_file_location("build_finger", MODELS_DIR / "build_finger.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "finger.xml"
+    module.main(out)
+    assert out.read_text() == FINGER_XML.read_text(), "run `python models/build_finger.py`"

@@ -1,0 +1,146 @@
+"""The MJX rollout: agreement with C MuJoCo, gradients vs finite differences, input errors."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_finger import angles
+from mjx_finger import sim as S
+from mjx_finger.params import ParamIndex, PhysicalParams, apply_params
+
+DT = 0.001
+
+
+def _profiles(T):
+    t = np.arange(T) * DT
+    grasp = np.tile([0.0, 0.0, 10.0, 0.0], (T, 1))  # drives MCP/PIP/DIP into their limits
+    sine = np.stack([np.zeros(T), np.abs(2 * np.sin(2.5 * t)), np.abs(15 * np.sin(3 * t)),
+                     np.abs(25 * np.sin(1.75 * t))], axis=1)
+    mixed = np.stack([3 + 3 * np.sin(7 * t), 4 + 2 * np.cos(3 * t), 6 + 5 * np.sin(2 * t) ** 2,
+                      5 + 4 * np.sin(5 * t + 1) ** 2], axis=1)
+    return {"grasp": grasp, "sine": sine, "mixed": mixed}
+
+
+@pytest.fixture(scope="module")
+def rollout_1s():
+    return jax.jit(S.rollout)
+
+
+@pytest.mark.parametrize("name", ["grasp", "sine", "mixed"])
+def test_mjx_matches_c_mujoco_after_1s(finger_model, finger_mjx, rollout_1s, name):
+    forces = _profiles(1001)[name]
+    tr_mjx = rollout_1s(finger_mjx, forces)
+    tr_c = S.rollout_c(finger_model, forces)
+    err = np.abs(np.asarray(tr_mjx.q_rad) - tr_c.q_rad).max()
+    print(f"{name}: max |q_mjx - q_c| over 1 s = {err:.2e} rad")
+    assert err < 1e-4
+    np.testing.assert_allclose(tr_mjx.tip_xz_m, tr_c.tip_xz_m, atol=1e-5)
+    np.testing.assert_allclose(tr_mjx.tendon_length_m, tr_c.tendon_length_m, atol=1e-5)
+    np.testing.assert_allclose(tr_mjx.tendon_force_n, forces, atol=1e-12)
+
+
+def test_trajectory_conventions(finger_model, finger_mjx, rollout_1s):
+    forces = _profiles(1001)["sine"]
+    tr = rollout_1s(finger_mjx, forces)
+    assert tr.q_rad.shape == (1001, 3) and tr.joints_xz_m.shape == (1001, 4, 2)
+    assert float(tr.time_s[0]) == 0.0 and float(tr.time_s[-1]) == pytest.approx(1.0)
+    np.testing.assert_allclose(tr.q_rad[0], 0.0)  # sample 0 = initial state, straight finger
+    np.testing.assert_allclose(tr.tip_xz_m[0], [0.20933, 0.0], atol=1e-12)
+    np.testing.assert_allclose(tr.joints_xz_m[:, 0], 0.0, atol=1e-12)  # MCP at the origin
+    # fingertip from the thesis' forward kinematics in theta
+    theta = angles.q_to_theta(np.asarray(tr.q_rad))
+    lengths = np.array([0.09955, 0.06687, 0.04291])
+    tip = np.stack([(lengths * np.sin(theta)).sum(-1), -(lengths * np.cos(theta)).sum(-1)], -1)
+    np.testing.assert_allclose(tr.tip_xz_m, tip, atol=1e-12)
+
+
+def test_vmap_batches_rollouts(finger_mjx):
+    T = 120
+    batch = np.stack([p[:T] for p in _profiles(T).values()])
+    fn = jax.jit(jax.vmap(S.rollout, in_axes=(None, 0)))
+    tr = fn(finger_mjx, batch)
+    assert tr.q_rad.shape == (3, T, 3)
+    single = jax.jit(S.rollout)(finger_mjx, batch[1])
+    np.testing.assert_allclose(tr.q_rad[1], single.q_rad, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def grad_setup(finger_model, finger_mjx):
+    """Loss and its gradient w.r.t. forces and physical parameters, compiled once."""
+    T = 150
+    index = ParamIndex.from_model(finger_model)
+    forces = _profiles(T)["mixed"]
+
+    def loss(forces, params):
+        tr = S.rollout(apply_params(finger_mjx, index, params), forces)
+        return jnp.mean((tr.tip_xz_m - jnp.array([0.15, -0.05])) ** 2) + 0.01 * jnp.mean(tr.qdot_rad_s**2)
+
+    return forces, PhysicalParams.nominal(finger_model), jax.jit(loss), jax.jit(jax.grad(loss, argnums=(0, 1)))
+
+
+def test_gradients_are_finite_and_match_finite_differences(grad_setup):
+    forces, params, loss, grad = grad_setup
+    g_forces, g_params = grad(forces, params)
+    leaves = [g_forces, *jax.tree_util.tree_leaves(g_params)]
+    assert all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(2):  # random directions in force space
+        direction = rng.normal(size=forces.shape)
+        eps = 1e-4
+        fd = (loss(forces + eps * direction, params) - loss(forces - eps * direction, params)) / (2 * eps)
+        an = jnp.sum(g_forces * direction)
+        worst = max(worst, abs(float(fd - an)) / abs(float(fd)))
+    for field in ("damping_nms", "mass_scale", "arm_scale"):
+        value = getattr(params, field)
+        for i in range(value.shape[0]):
+            eps = 1e-5
+            plus = PhysicalParams(**{**params.__dict__, field: value.at[i].add(eps)})
+            minus = PhysicalParams(**{**params.__dict__, field: value.at[i].add(-eps)})
+            fd = (loss(forces, plus) - loss(forces, minus)) / (2 * eps)
+            an = getattr(g_params, field)[i]
+            worst = max(worst, abs(float(fd - an)) / max(abs(float(fd)), 1e-8))
+    print(f"worst relative error, gradient vs central differences: {worst:.2e}")
+    assert worst < 1e-3
+
+
+def test_gradient_at_the_straight_start_pose_with_limits_active(finger_mjx):
+    """q = 0 (degenerate for wraps) and a pose pressed into the limits: no NaN."""
+    T = 40
+    for q0 in (np.zeros(3), np.deg2rad([84.5, 119.5, 99.5])):
+        g = jax.grad(lambda f: jnp.sum(S.rollout(finger_mjx, f, qpos0=q0).q_rad[-1]))(
+            jnp.full((T, 4), 20.0))
+        assert bool(jnp.all(jnp.isfinite(g)))
+
+
+@pytest.mark.parametrize("forces, match", [
+    (np.zeros((10, 3)), r"shape \[T, 4\]"),
+    (np.zeros(4), r"shape \[T, 4\]"),
+    (np.full((5, 4), np.nan), "NaN/inf"),
+    (np.full((5, 4), np.inf), "NaN/inf"),
+    (np.full((5, 4), -1.0), ">= 0 N"),
+    (np.full((5, 4), 41.0), "exceeds the actuator range"),
+])
+def test_bad_forces_are_clear_errors(finger_model, finger_mjx, forces, match):
+    with pytest.raises(S.SimulationError, match=match):
+        S.rollout(finger_mjx, forces)
+    with pytest.raises(S.SimulationError, match=match):
+        S.rollout_c(finger_model, forces)
+
+
+def test_initial_state_validation(finger_model):
+    qpos, qvel = S.initial_state(finger_model, q_rad=[0.1, 0.2, 0.3])
+    np.testing.assert_allclose(qpos, [0.1, 0.2, 0.3])
+    with pytest.raises(S.SimulationError, match="3 finite numbers"):
+        S.initial_state(finger_model, q_rad=[0.1, np.nan, 0.3])
+
+
+def test_angle_conversions_round_trip():
+    q = np.random.default_rng(0).uniform(-1, 2, size=(10, 3))
+    np.testing.assert_allclose(angles.theta_to_q(angles.q_to_theta(q)), q, atol=1e-15)
+    np.testing.assert_allclose(angles.alpha_to_q(angles.q_to_alpha(q)), q, atol=1e-15)
+    np.testing.assert_allclose(angles.thetadot_to_qdot(angles.qdot_to_thetadot(q)), q, atol=1e-15)
+    np.testing.assert_allclose(angles.q_to_theta(np.zeros(3)), [np.pi / 2] * 3)
+    jq = jnp.asarray(q)
+    np.testing.assert_allclose(angles.theta_to_q(angles.q_to_theta(jq)), q, atol=1e-15)
