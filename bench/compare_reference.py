@@ -38,27 +38,15 @@ sys.path.insert(0, str(ROOT))
 
 from mjx_finger import reference as R  # noqa: E402
 from mjx_finger.io_utils import atomic_path  # noqa: E402
+from mjx_finger import tasks as T  # noqa: E402
 from mjx_finger.model import load_model  # noqa: E402
 
 DT = 0.001
 
 
-def full_grasp(t):
-    return np.array([0.0, 0.0, 10.0, 0.0])
-
-
-def sine(t):
-    return np.array([0.0, abs(2 * np.sin(2.5 * t)), abs(15 * np.sin(3 * t)), abs(25 * np.sin(1.75 * t))])
-
-
-def sudden_force_change(t):
-    fp = 7.0 if t < 0.5 else 12.5 if t < 1.0 else 9.5
-    io = 7.5 if t < 0.4 else 2.0 if t < 1.0 else 5.0
-    ed = 12.0 if t < 0.3 else 15.0 if t < 0.8 else 30.0
-    return np.array([0.0, io, fp, ed])
-
-
-EXPERIMENTS = {"full_grasp": (full_grasp, 1.0), "sine": (sine, 1.8), "sudden_force_change": (sudden_force_change, 1.5)}
+# the thesis' force profiles, defined once in mjx_finger.tasks (vectorised over time)
+EXPERIMENTS = {"full_grasp": (T.grasp_forces, 1.0), "sine": (T.sine_forces, 1.8),
+               "sudden_force_change": (T.step_forces, 1.5)}
 
 
 def rmse(a, b):
@@ -85,7 +73,7 @@ def main(argv=None):
     results = {}
     for name, (fn, duration) in EXPERIMENTS.items():
         t0 = time.perf_counter()
-        forces = np.asarray(R.sample_forces(fn, duration, DT))
+        forces = fn(T.times_s(duration, DT))
         runs = {
             "thesis_faithful": R.simulate(forces, DT, variant="thesis_faithful", params=params),
             "thesis_no_ligaments": R.simulate(forces, DT, variant="thesis_faithful", params=params, ligaments=False),

@@ -1,0 +1,93 @@
+"""Regenerate the gallery in ``media/``: GIFs and PNG plots of the thesis' force profiles.
+
+    python media/make_gallery.py [--out media] [--width 320 --height 240 --fps 25] [--only sine,...]
+
+Each item is a C-MuJoCo rollout (fast, no JAX compile) rendered offscreen
+(``MUJOCO_GL`` = egl, falling back to osmesa) plus its force / joint-angle /
+fingertip plots.  To add results (e.g. a trained controller next to its
+reference), import this file and call :func:`gallery_item`::
+
+    from media.make_gallery import gallery_item      # or runpy / importlib
+    gallery_item("trained_grasp", model, traj, reference=ref_traj)
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from mjx_finger import plots, render
+from mjx_finger.model import load_model
+from mjx_finger.sim import rollout_c
+from mjx_finger.tasks import times_s, grasp_forces, sine_forces, step_forces
+
+MEDIA = pathlib.Path(__file__).resolve().parent
+DT = 0.001
+
+PROFILES = {
+    # the thesis' force profiles (defined once, in mjx_finger.tasks)
+    "full_grasp": lambda: grasp_forces(times_s(1.0, DT)),
+    "sine": lambda: sine_forces(times_s(1.8, DT)),
+    "sudden_change": lambda: step_forces(times_s(1.5, DT)),
+}
+
+VIDEO_OPTIONS = dict(width=320, height=240, fps=25)
+
+
+def gallery_item(name: str, model, traj, reference=None, *, out_dir=MEDIA, video: str = "gif",
+                 **render_opts) -> dict:
+    """Write ``<name>.<video>`` plus ``<name>_forces.png``, ``<name>_angles.png`` and
+    ``<name>_tip.png`` into ``out_dir``; returns ``{file: size_bytes, "render_fps": ...}``.
+
+    ``reference`` (a Trajectory) is drawn as a ghost in the video and dashed in the plots.
+    ``render_opts`` go to :func:`mjx_finger.render.render_video` (default 320x240, 25 fps).
+    """
+    out_dir = pathlib.Path(out_dir)
+    opts = {**VIDEO_OPTIONS, **render_opts}
+    vid = out_dir / f"{name}.{video}"
+    stats = render.render_video(model, traj, vid, reference=reference, **opts)
+    files = [
+        vid,
+        plots.plot_forces(traj, out_dir / f"{name}_forces.png", reference, title=f"{name}: tendon forces"),
+        plots.plot_joint_angles(traj, out_dir / f"{name}_angles.png", reference, title=f"{name}: joint angles"),
+        plots.plot_trajectory(traj, out_dir / f"{name}_tip.png", reference, title=f"{name}: fingertip path"),
+    ]
+    info = {str(f.name): f.stat().st_size for f in files}
+    info["render_fps"] = stats.render_fps
+    info["frames"] = stats.frames
+    print(f"{name}: {stats.frames} frames {opts['width']}x{opts['height']} in {stats.seconds:.1f} s "
+          f"= {stats.render_fps:.1f} frames/s (render + encode, {render.gl_backend()}); "
+          f"{vid.name} {vid.stat().st_size / 1e6:.2f} MB", flush=True)
+    return info
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default=str(MEDIA))
+    p.add_argument("--width", type=int, default=VIDEO_OPTIONS["width"])
+    p.add_argument("--height", type=int, default=VIDEO_OPTIONS["height"])
+    p.add_argument("--fps", type=float, default=VIDEO_OPTIONS["fps"])
+    p.add_argument("--only", default=None, help=f"comma-separated subset of {list(PROFILES)}")
+    a = p.parse_args(argv)
+    names = a.only.split(",") if a.only else list(PROFILES)
+    unknown = [n for n in names if n not in PROFILES]
+    if unknown:
+        p.error(f"unknown profile(s) {unknown}; choose from {list(PROFILES)}")
+    m = load_model()
+    t0 = time.perf_counter()
+    fps = []
+    for name in names:
+        traj = rollout_c(m, PROFILES[name]())
+        info = gallery_item(name, m, traj, out_dir=a.out, width=a.width, height=a.height, fps=a.fps)
+        fps.append(info["render_fps"])
+    print(f"done in {time.perf_counter() - t0:.1f} s; mean render speed {np.mean(fps):.1f} frames/s "
+          f"at {a.width}x{a.height}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

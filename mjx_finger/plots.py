@@ -1,0 +1,181 @@
+"""PNG plots of rollouts and training runs (matplotlib, Agg; no display needed).
+
+Every function builds its own ``matplotlib.figure.Figure`` on an Agg canvas (pyplot
+and its global figure list are never touched, so nothing is left open), writes
+the PNG atomically (temporary file, then rename) and returns the path.
+
+Units: time in s, forces in N, angles in degrees, fingertip positions in mm.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from mjx_finger import constants as C
+from mjx_finger.io_utils import atomic_path
+from mjx_finger.trajectory import Trajectory
+
+TENDON_COLORS: dict[str, str] = {"FS": "#33b34d", "IO": "#d9a600", "FP": "#d93333", "ED": "#2659d9"}
+"""Line colour of each tendon (the MJCF's tendon colours, IO darkened for white paper)."""
+JOINT_COLORS: dict[str, str] = {"MCP": "#1f77b4", "PIP": "#ff7f0e", "DIP": "#2ca02c"}
+DPI = 120
+
+
+def _figure(w_in: float = 6.4, h_in: float = 4.0) -> Figure:
+    fig = Figure(figsize=(w_in, h_in), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Figure, path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
+    fig.clear()
+    return path
+
+
+def _np(traj: Trajectory | None) -> Trajectory | None:
+    if traj is None:
+        return None
+    traj = traj.to_numpy()
+    if traj.time_s.ndim != 1:
+        raise ValueError(f"plot one unbatched trajectory (time_s [T]); got time_s shape {traj.time_s.shape}")
+    return traj
+
+
+def plot_loss(losses, path, *, title: str = "training loss", log: bool | None = None) -> pathlib.Path:
+    """Loss against iteration.
+
+    Args:
+      losses: ``[N]`` loss per iteration (the loss' own units), or ``{name: [N]}`` for
+        several curves (e.g. train and validation).
+      path: PNG file to write.
+      log: logarithmic y axis; default: when every value is positive.
+    """
+    curves = losses if isinstance(losses, dict) else {"loss": losses}
+    fig = _figure()
+    ax = fig.add_subplot()
+    all_vals = []
+    for name, vals in curves.items():
+        vals = np.asarray(vals, dtype=float).ravel()
+        all_vals.append(vals)
+        ax.plot(np.arange(len(vals)), vals, lw=1.5, label=name)
+    all_vals = np.concatenate(all_vals) if all_vals else np.zeros(0)
+    finite = all_vals[np.isfinite(all_vals)]
+    if log is None:
+        log = finite.size > 0 and bool(np.all(finite > 0))
+    if log:
+        ax.set_yscale("log")
+    if len(curves) > 1:
+        ax.legend()
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("loss")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def plot_forces(traj: Trajectory, path, reference: Trajectory | None = None, *,
+                title: str = "tendon forces") -> pathlib.Path:
+    """The four tendon tensions (N) against time (s); the reference's dashed, if given."""
+    traj, reference = _np(traj), _np(reference)
+    fig = _figure()
+    ax = fig.add_subplot()
+    for i, name in enumerate(C.TENDONS):
+        ax.plot(traj.time_s, traj.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.6, label=name)
+        if reference is not None:
+            ax.plot(reference.time_s, reference.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.2,
+                    ls="--", alpha=0.8)
+    if reference is not None:
+        ax.plot([], [], color="grey", ls="--", label="reference")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("tension (N)")
+    ax.set_ylim(bottom=0)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(ncol=5 if reference is not None else 4, loc="upper center", fontsize="small",
+              bbox_to_anchor=(0.5, -0.15))
+    return _save(fig, path)
+
+
+def plot_joint_angles(traj: Trajectory, path, reference: Trajectory | None = None, *,
+                      title: str = "joint angles") -> pathlib.Path:
+    """MCP, PIP and DIP flexion (degrees, flexion positive) against time (s); the reference's dashed."""
+    traj, reference = _np(traj), _np(reference)
+    fig = _figure()
+    ax = fig.add_subplot()
+    for i, name in enumerate(C.JOINTS):
+        ax.plot(traj.time_s, np.degrees(traj.q_rad[:, i]), color=JOINT_COLORS[name], lw=1.6, label=name)
+        if reference is not None:
+            ax.plot(reference.time_s, np.degrees(reference.q_rad[:, i]), color=JOINT_COLORS[name], lw=1.2,
+                    ls="--", alpha=0.8)
+    if reference is not None:
+        ax.plot([], [], color="grey", ls="--", label="reference")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("flexion (deg)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return _save(fig, path)
+
+
+def _tip_mm(x) -> np.ndarray:
+    if hasattr(x, "tip_xz_m"):  # a Trajectory or a losses.Target
+        x = np.asarray(x.tip_xz_m)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 2:
+        raise ValueError(f"a fingertip path must be [T, 2] (x, z in m) or a Trajectory, got shape {x.shape}")
+    return 1000.0 * x
+
+
+def plot_trajectory(traj: Trajectory, path, reference: Trajectory | None = None,
+                    iterates: Sequence | None = None, *, title: str = "fingertip path") -> pathlib.Path:
+    """Fingertip path in the x-z plane (mm, equal axes), with the finger's start and end poses.
+
+    Args:
+      traj: the rollout (solid black).
+      reference: the target (dashed blue), if given.
+      iterates: optional list of earlier fingertip paths (``[T, 2]`` arrays in m, or
+        Trajectories), oldest first, drawn with the thesis' white-to-black iteration
+        shading and a colourbar of the iteration number.
+    """
+    from matplotlib import cm, colors
+
+    traj, reference = _np(traj), _np(reference)
+    fig = _figure(6.0, 5.2)
+    ax = fig.add_subplot()
+    if iterates:
+        n = len(iterates)
+        cmap = colors.LinearSegmentedColormap.from_list("white_to_black", ["#f2f2f2", "#000000"])
+        norm = colors.Normalize(vmin=1, vmax=max(n, 2))
+        for i, it in enumerate(iterates):
+            xz = _tip_mm(it)
+            ax.plot(xz[:, 0], xz[:, 1], color=cmap(norm(i + 1)), lw=1.0, zorder=1)
+        sm = cm.ScalarMappable(norm=norm, cmap=cmap)
+        fig.colorbar(sm, ax=ax, label="iteration", shrink=0.8)
+    for k, style in ((0, dict(color="0.6", lw=3, alpha=0.6, label="start pose")),
+                     (-1, dict(color="0.3", lw=3, alpha=0.6, label="end pose"))):
+        j = 1000.0 * traj.joints_xz_m[k]
+        ax.plot(j[:, 0], j[:, 1], marker="o", ms=3, zorder=2, solid_capstyle="round", **style)
+    if reference is not None:
+        r = _tip_mm(reference)
+        ax.plot(r[:, 0], r[:, 1], color="#1f6fd9", ls="--", lw=1.8, label="reference", zorder=3)
+    xz = _tip_mm(traj)
+    ax.plot(xz[:, 0], xz[:, 1], color="black" if not iterates else "#d93333", lw=1.8, label="fingertip", zorder=4)
+    ax.plot(xz[0, 0], xz[0, 1], "o", color="black", ms=4, zorder=5)
+    ax.plot(0, 0, "+", color="0.3", ms=8, label="MCP")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="best")
+    return _save(fig, path)

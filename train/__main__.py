@@ -1,0 +1,69 @@
+"""python -m train <task> [options] --out DIR : train tendon forces for a movement."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from mjx_finger.tasks import TASKS
+
+
+def parse_args(argv=None):
+    from train.loop import DEFAULT_CACHE_DIR
+
+    ap = argparse.ArgumentParser(prog="python -m train", description=__doc__.split(":")[1].strip())
+    ap.add_argument("task", help=f"one of {', '.join(TASKS)}")
+    ap.add_argument("--out", required=True, help="run folder (results, checkpoint)")
+    ap.add_argument("--reference", help="reference file for task 'custom' (CSV/NPZ: time,x,z or time,mcp,pip,dip)")
+    ap.add_argument("--loss", help="loss spec, e.g. tip, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
+    ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn"],
+                    help="spline: smooth force profile (ours); ctrnn: the thesis' 4-neuron CTRNN")
+    ap.add_argument("--steps", type=int, default=100, help="maximum optimiser steps (default 100)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"],
+                    help="lbfgs (default; optax L-BFGS + line search) or adam (clipping + cosine schedule)")
+    ap.add_argument("--lr", type=float, help="adam's peak learning rate (default 0.1 spline, 0.05 ctrnn)")
+    ap.add_argument("--dt", type=float, default=0.001, dest="dt_s", help="control/simulation step in s (default 0.001)")
+    ap.add_argument("--knots-per-s", type=float, default=40.0, help="spline knots per second (default 40)")
+    ap.add_argument("--init", default="inverse", choices=["inverse", "constant"],
+                    help="spline start: inverse (inverse kinematics + dynamics, default) or constant (2 N)")
+    ap.add_argument("--curriculum-stages", type=int, default=1,
+                    help="horizon curriculum stages (default 1 = score the whole run from the start)")
+    ap.add_argument("--tol", type=float, default=5e-5,
+                    help="stop once the loss is <= TOL (loss units; default 5e-5 = 0.05 mm for 'tip'; 0 = never)")
+    ap.add_argument("--checkpoint-every", type=int, default=25)
+    ap.add_argument("--no-video", action="store_true", help="skip the video")
+    ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pkl")
+    ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR),
+                    help="JAX compilation cache folder ('' disables; default %(default)s)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from mjx_finger.model import ModelError
+    from mjx_finger.tasks import TaskError
+    from train.loop import TrainConfig, TrainingError, train
+
+    config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=args.loss,
+                         steps=args.steps, seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
+                         knots_per_s=args.knots_per_s, reference=args.reference,
+                         curriculum_stages=args.curriculum_stages, init=args.init, tol=args.tol,
+                         checkpoint_every=args.checkpoint_every, video=not args.no_video,
+                         cache_dir=args.cache_dir)
+    try:
+        metrics = train(config, resume=args.resume, progress=not args.quiet)
+    except (TaskError, ModelError, TrainingError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if "interrupted_at_step" in metrics:
+        return 130
+    keys = ("fingertip_rmse_m", "angle_rmse_rad", "wall_s", "compile_s", "s_per_step")
+    print(" ".join(f"{k}={metrics[k]:.4g}" for k in keys if metrics.get(k) is not None))
+    print(f"results in {args.out}: metrics.json, params.npz, {', '.join(metrics['files'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,426 @@
+"""The optax training loop: jitted update, progress bar, checkpoints, result files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+import pickle
+import signal
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from mjx_finger import constants as C
+from mjx_finger.controllers import make_controller
+from mjx_finger.io_utils import atomic_path, write_json
+from mjx_finger.losses import angle_rmse_rad, fingertip_rmse_m, parse_loss
+from mjx_finger.model import load_model
+from mjx_finger.sim import rollout, rollout_c, to_mjx
+from mjx_finger.tasks import make_task
+
+DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"
+
+
+class TrainingError(RuntimeError):
+    """Training stopped: non-finite loss/gradient, or a bad resume; the last good checkpoint is kept."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run; written to ``config.json`` in the run folder.
+
+    Attributes:
+      task: grasp | sine | circle | step | custom.
+      out: run folder (created).
+      controller: spline (ours) | ctrnn (the thesis').
+      loss: loss spec (see ``mjx_finger.losses.parse_loss``); default: the task's.
+      steps: optimiser steps.
+      seed: PRNG seed.
+      optimizer: lbfgs (optax L-BFGS with a zoom line search; default: these are
+        smooth, deterministic least-squares problems, where it needs ~10x fewer
+        steps than Adam) | adam (gradient clipping, warm-up + cosine schedule).
+      lr: peak learning rate for adam (warm-up then cosine decay to lr/20).
+      clip_norm: global gradient-norm clip (adam).
+      dt_s: control and simulation step (s).
+      knots_per_s: spline knots per second (spline controller).
+      init: spline start: "inverse" (default: inverse kinematics/dynamics give the
+        forces for the target, see ``mjx_finger.inverse``; gradients then polish
+        them) or "constant" (every tendon at 2 N).  The CTRNN always starts from
+        the thesis' all-ones parameters.
+      reference: reference file for the custom task.
+      curriculum_stages: horizon curriculum: the steps are split into this many
+        stages; stage k scores only the first (k+1)/stages of the run (the rest
+        is simulated but weighted 0), and the optimiser state restarts at each
+        stage.  Long oscillating targets (sine, circle) need it to escape local
+        minima; 1 disables it.
+      tol: stop early once the loss is <= tol (loss units; 0 disables).  The
+        default 5e-5 is 0.05 mm for the fingertip loss, 40x below the 2 mm target.
+      checkpoint_every: steps between checkpoints.
+      video: render a video at the end (needs an OpenGL backend).
+      cache_dir: JAX persistent compilation cache ("" to disable).
+    """
+
+    task: str
+    out: str
+    controller: str = "spline"
+    loss: str | None = None
+    steps: int = 100
+    seed: int = 0
+    optimizer: str = "lbfgs"
+    lr: float | None = None
+    clip_norm: float = 1.0
+    dt_s: float = 0.001
+    knots_per_s: float = 40.0
+    init: str = "inverse"
+    reference: str | None = None
+    curriculum_stages: int = 1
+    tol: float = 5e-5
+    checkpoint_every: int = 25
+    video: bool = True
+    cache_dir: str = str(DEFAULT_CACHE_DIR)
+
+    def validate(self) -> None:
+        if self.steps < 1:
+            raise ValueError(f"--steps must be >= 1, got {self.steps}")
+        if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
+            raise ValueError(f"--dt must be > 0 s, got {self.dt_s}")
+        if self.lr is not None and not self.lr > 0:
+            raise ValueError(f"--lr must be > 0, got {self.lr}")
+        if self.optimizer not in ("lbfgs", "adam"):
+            raise ValueError(f"unknown optimizer {self.optimizer!r}; choose lbfgs or adam")
+        if self.init not in ("inverse", "constant"):
+            raise ValueError(f"unknown init {self.init!r}; choose inverse or constant")
+        if not 1 <= self.curriculum_stages <= self.steps:
+            raise ValueError(f"--curriculum-stages must be in 1..steps, got {self.curriculum_stages}")
+        if self.checkpoint_every < 1:
+            raise ValueError(f"--checkpoint-every must be >= 1, got {self.checkpoint_every}")
+
+
+DEFAULT_LR = {"spline": 0.1, "ctrnn": 0.05}
+
+
+def enable_compilation_cache(cache_dir: str) -> None:
+    """Use JAX's persistent compilation cache (a second run starts in seconds)."""
+    if cache_dir:
+        pathlib.Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", cache_dir)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+@dataclasses.dataclass
+class Setup:
+    """Everything a run needs, built from a config (pure functions inside)."""
+
+    config: TrainConfig
+    task: object
+    model: object
+    mjx_model: object
+    controller: object
+    loss_spec: str
+    loss_fn: object
+    optimizer: object
+
+
+def build(config: TrainConfig) -> Setup:
+    config.validate()
+    task = make_task(config.task, dt_s=config.dt_s, reference=config.reference)
+    m = load_model(timestep_s=config.dt_s)
+    mx = to_mjx(m)
+    options = {"knots_per_s": config.knots_per_s} if config.controller == "spline" else {}
+    controller = make_controller(config.controller, task.n_steps, config.dt_s, **options)
+    loss_spec = config.loss or task.default_loss
+    metric = parse_loss(loss_spec)
+    target = task.target
+    metric(_dummy_traj(target), target)  # fail early on a loss the task cannot support
+
+    def loss_fn(params, weight=None):
+        return metric(rollout(mx, controller.forces(params)), target.replace(weight=weight))
+
+    if config.optimizer == "lbfgs":
+        optimizer = optax.lbfgs(memory_size=20)
+    else:
+        lr = config.lr or DEFAULT_LR[config.controller]
+        schedule = optax.warmup_cosine_decay_schedule(
+            init_value=lr / 10, peak_value=lr, warmup_steps=min(10, config.steps),
+            decay_steps=max(config.steps, 11), end_value=lr / 20)
+        optimizer = optax.chain(optax.clip_by_global_norm(config.clip_norm), optax.adam(schedule))
+    return Setup(config, task, m, mx, controller, loss_spec, loss_fn, optimizer)
+
+
+def _dummy_traj(target):
+    from mjx_finger.trajectory import Trajectory
+
+    T = np.shape(target.tip_xz_m)[0]
+    z = np.zeros((T, 3))
+    return Trajectory(time_s=np.zeros(T), qpos=z, qvel=z, q_rad=z, qdot_rad_s=z, tip_xz_m=np.zeros((T, 2)),
+                      joints_xz_m=np.zeros((T, 4, 2)), tendon_length_m=np.zeros((T, 4)),
+                      tendon_force_n=np.zeros((T, 4)))
+
+
+def make_update(setup: Setup):
+    """The jitted optimiser step: ``(params, opt_state, weight[T]) -> (params, opt_state, loss, grad_norm)``."""
+    if setup.config.optimizer == "lbfgs":
+
+        @jax.jit
+        def update(params, opt_state, weight):
+            value_fn = lambda p: setup.loss_fn(p, weight)  # noqa: E731
+            loss, grads = optax.value_and_grad_from_state(value_fn)(params, state=opt_state)
+            updates, opt_state = setup.optimizer.update(
+                grads, opt_state, params, value=loss, grad=grads, value_fn=value_fn)
+            return optax.apply_updates(params, updates), opt_state, loss, optax.tree.norm(grads)
+
+        return update
+
+    value_and_grad = jax.value_and_grad(setup.loss_fn)
+
+    @jax.jit
+    def update(params, opt_state, weight):
+        loss, grads = value_and_grad(params, weight)
+        updates, opt_state = setup.optimizer.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state, loss, optax.tree.norm(grads)
+
+    return update
+
+
+def initial_params(setup: Setup):
+    """The controller's start: the inverse-dynamics fit for the spline (``init="inverse"``)."""
+    config = setup.config
+    if config.controller == "spline" and config.init == "inverse":
+        from mjx_finger.inverse import initial_forces
+
+        forces, _ = initial_forces(setup.model, setup.task.target)
+        return setup.controller.fit(forces)
+    return setup.controller.init(jax.random.PRNGKey(config.seed))
+
+
+def _strong(tree):
+    """Arrays with fixed (not weak) dtypes, so the jitted update never retraces."""
+    return jax.tree_util.tree_map(lambda x: jnp.array(x, dtype=jnp.asarray(x).dtype), tree)
+
+
+CHECKPOINT = "checkpoint.pkl"
+
+
+def save_checkpoint(out: pathlib.Path, state: dict) -> None:
+    with atomic_path(out / CHECKPOINT) as tmp:
+        with open(tmp, "wb") as f:
+            pickle.dump(jax.tree_util.tree_map(np.asarray, state), f)
+
+
+def load_checkpoint(out: pathlib.Path) -> dict:
+    path = out / CHECKPOINT
+    try:
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    except FileNotFoundError:
+        raise TrainingError(f"--resume: no checkpoint at {path}") from None
+    except (pickle.UnpicklingError, EOFError) as err:
+        raise TrainingError(f"--resume: checkpoint {path} is unreadable ({err}); delete it to start over") from None
+
+
+class _StopRequest:
+    """Turns SIGINT/SIGTERM into a flag the loop checks between steps."""
+
+    def __init__(self):
+        self.signal = None
+
+    def __enter__(self):
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def _handle(self, signum, frame):
+        self.signal = signum
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+RESUMABLE_CHANGES = ("steps", "video", "cache_dir", "checkpoint_every", "tol")
+"""Config fields that may differ between a checkpoint and the run that resumes it."""
+
+
+def _same_run(a: dict, b: dict) -> bool:
+    strip = lambda d: {k: v for k, v in d.items() if k not in RESUMABLE_CHANGES}  # noqa: E731
+    return strip(a) == strip(b)
+
+
+def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+    """Run (or, with ``resume``, continue) training; write the run folder; return the metrics."""
+    from tqdm import tqdm
+
+    enable_compilation_cache(config.cache_dir)
+    out = pathlib.Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    setup = build(config)
+    update = make_update(setup)
+
+    if resume:
+        state = load_checkpoint(out)
+        if not _same_run(state["config"], dataclasses.asdict(config)):
+            raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
+                                "configuration (task, controller, loss, seed, lr ...); use another --out")
+        params = _strong(state["params"])
+        opt_state = _strong(state["opt_state"])
+        start, losses, wall_before = int(state["step"]), [float(x) for x in state["losses"]], float(state["wall_s"])
+        best = (float(state["best_loss"]), _strong(state["best_params"]))
+    else:
+        params = _strong(initial_params(setup))
+        opt_state = setup.optimizer.init(params)
+        start, losses, wall_before = 0, [], 0.0
+        best = (math.inf, params)
+
+    def checkpoint(step):
+        save_checkpoint(out, {"config": dataclasses.asdict(config), "step": step, "params": params,
+                              "opt_state": opt_state, "losses": losses, "best_loss": best[0],
+                              "best_params": best[1], "wall_s": wall_before + time.perf_counter() - t_start})
+
+    t_start = time.perf_counter()
+    init_rmse = float(fingertip_rmse_m(score(setup, params)[1], setup.task.target)) if not resume else None
+    compile_s = None
+    stopped = None
+    bar = tqdm(total=config.steps, initial=start, disable=not progress, unit="it", dynamic_ncols=True,
+               desc=f"{config.task}/{config.controller}")
+    time_s = np.asarray(setup.task.target.time_s)
+
+    def stage_of(step):
+        return min(config.curriculum_stages - 1, step * config.curriculum_stages // config.steps)
+
+    def stage_weight(stage):
+        cut = time_s[-1] * (stage + 1) / config.curriculum_stages
+        return jnp.asarray((time_s <= cut + 1e-9).astype(float))
+
+    with _StopRequest() as stop:
+        for step in range(start, config.steps):
+            stage = stage_of(step)
+            if step > start and stage != stage_of(step - 1):
+                opt_state = setup.optimizer.init(params)  # new objective: restart the optimiser
+                best = (math.inf, params)  # losses of different stages are not comparable
+            t0 = time.perf_counter()
+            new_params, new_opt_state, loss, gnorm = update(params, opt_state, stage_weight(stage))
+            loss = float(loss)
+            if compile_s is None:
+                compile_s = time.perf_counter() - t0
+            if not (math.isfinite(loss) and math.isfinite(float(gnorm))):
+                checkpoint(step)
+                bar.close()
+                raise TrainingError(
+                    f"non-finite {'loss' if not math.isfinite(loss) else 'gradient'} at step {step} "
+                    f"(loss {loss}); stopped. The last good state (step {step}) is in {out / CHECKPOINT}; "
+                    "try a lower --lr or a shorter --dt.")
+            losses.append(loss)
+            if loss < best[0]:
+                best = (loss, params)  # the loss belongs to the params *before* this update
+            params, opt_state = new_params, new_opt_state
+            bar.set_postfix(loss=f"{loss:.3e}", stage=f"{stage + 1}/{config.curriculum_stages}")
+            bar.update(1)
+            if (step + 1) % config.checkpoint_every == 0:
+                checkpoint(step + 1)
+            if loss <= config.tol and stage == config.curriculum_stages - 1:
+                checkpoint(step + 1)
+                break
+            if stop.signal is not None:
+                stopped = step + 1
+                checkpoint(step + 1)
+                break
+    bar.close()
+    if stopped is not None:
+        print(f"interrupted by signal {stop.signal}: checkpoint saved at step {stopped} in {out / CHECKPOINT}; "
+              f"continue with --resume")
+        return {"interrupted_at_step": stopped}
+    # the params after the last update have not been scored yet: score them too
+    final_loss = score(setup, params)[0]
+    if math.isfinite(final_loss) and final_loss < best[0]:
+        best = (final_loss, params)
+    checkpoint(len(losses))
+    write_json(out / "config.json", dataclasses.asdict(config))
+    wall_s = wall_before + time.perf_counter() - t_start
+    return finish(setup, best[1], losses, wall_s, compile_s or 0.0, out, init_rmse)
+
+
+def score(setup: Setup, params):
+    """``(loss, trajectory, forces)`` for ``params``, simulated with C MuJoCo.
+
+    C MuJoCo and the MJX rollout agree to ~1e-15 rad (tests/test_sim.py); using C
+    here avoids compiling a second MJX function just for the final evaluation.
+    """
+    forces = np.asarray(jax.jit(setup.controller.forces)(params))
+    tr = rollout_c(setup.model, np.clip(forces, 0.0, None))
+    return float(parse_loss(setup.loss_spec)(tr, setup.task.target)), tr, forces
+
+
+def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, init_rmse=None) -> dict:
+    """Final rollout with the best parameters; write params, metrics, plots and video."""
+    final_loss, tr, forces = score(setup, params)
+    target = setup.task.target
+    metrics = {
+        "task": setup.config.task,
+        "controller": setup.config.controller,
+        "loss": setup.loss_spec,
+        "steps": len(losses),
+        "max_steps": setup.config.steps,
+        "wall_s": round(wall_s, 3),
+        "compile_s": round(compile_s, 3),
+        "s_per_step": round((wall_s - compile_s) / max(len(losses) - 1, 1), 4),
+        "final_loss": final_loss,
+        "fingertip_rmse_m": float(fingertip_rmse_m(tr, target)),
+        "init_fingertip_rmse_m": init_rmse,
+        "init": setup.config.init if setup.config.controller == "spline" else "thesis",
+        "optimizer": setup.config.optimizer,
+        "fingertip_mean_error_m": float(jnp.mean(jnp.linalg.norm(tr.tip_xz_m - target.tip_xz_m, axis=-1))),
+        "angle_rmse_rad": float(angle_rmse_rad(tr, target)) if target.q_rad is not None else None,
+        "max_force_n": float(jnp.max(forces)),
+        "backend": jax.default_backend(),
+        "device": str(jax.devices()[0].device_kind),
+    }
+    with atomic_path(out / "params.npz") as tmp:
+        flat = {"/".join(str(k.key) for k in path): np.asarray(v)
+                for path, v in jax.tree_util.tree_flatten_with_path(params)[0]}
+        with open(tmp, "wb") as f:
+            np.savez(f, controller=setup.config.controller, **flat)
+    tr.save_npz(out / "trajectory.npz")
+    with atomic_path(out / "losses.json") as tmp:
+        tmp.write_text(json.dumps(losses))
+    metrics["files"] = write_figures(setup, tr, losses, out)
+    write_json(out / "metrics.json", metrics)
+    return metrics
+
+
+def write_figures(setup: Setup, tr, losses, out: pathlib.Path) -> list[str]:
+    """loss.png, forces.png, trajectory.png, angles.png and video.mp4 (when rendering works)."""
+    from mjx_finger.trajectory import Trajectory
+
+    files = []
+    target = setup.task.target
+    ref = None
+    if target.q_rad is not None:
+        forces = target.forces_n if target.forces_n is not None else np.full((len(target.time_s), 4), np.nan)
+        ref = Trajectory(time_s=target.time_s, qpos=target.q_rad, qvel=target.qdot_rad_s, q_rad=target.q_rad,
+                         qdot_rad_s=target.qdot_rad_s, tip_xz_m=target.tip_xz_m, joints_xz_m=target.joints_xz_m,
+                         tendon_length_m=np.full((len(target.time_s), 4), np.nan), tendon_force_n=forces)
+    try:
+        from mjx_finger import plots
+    except ImportError:  # plotting is optional for the loop
+        return files
+    trn = tr
+    plots.plot_loss(losses, out / "loss.png")
+    plots.plot_forces(trn, out / "forces.png", reference=ref)
+    plots.plot_trajectory(trn, out / "trajectory.png", reference=ref if ref is not None else target)
+    files += ["loss.png", "forces.png", "trajectory.png"]
+    if ref is not None:
+        plots.plot_joint_angles(trn, out / "angles.png", reference=ref)
+        files.append("angles.png")
+    if setup.config.video:
+        try:
+            from mjx_finger import render
+
+            render.render_video(setup.model, trn, out / "video.mp4", reference=ref if ref is not None else target)
+            files.append("video.mp4")
+        except Exception as err:  # noqa: BLE001 - a missing GL backend must not lose the training result
+            print(f"warning: no video written: {err}")
+    return files
