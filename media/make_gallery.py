@@ -49,11 +49,12 @@ def gallery_item(name: str, model, traj, reference=None, *, out_dir=MEDIA, video
     out_dir = pathlib.Path(out_dir)
     opts = {**VIDEO_OPTIONS, **render_opts}
     vid = out_dir / f"{name}.{video}"
+    full_ref = reference if getattr(reference, "q_rad", None) is not None else None  # a tip-only target: path only
     stats = render.render_video(model, traj, vid, reference=reference, **opts)
     files = [
         vid,
-        plots.plot_forces(traj, out_dir / f"{name}_forces.png", reference, title=f"{name}: tendon forces"),
-        plots.plot_joint_angles(traj, out_dir / f"{name}_angles.png", reference, title=f"{name}: joint angles"),
+        plots.plot_forces(traj, out_dir / f"{name}_forces.png", full_ref, title=f"{name}: tendon forces"),
+        plots.plot_joint_angles(traj, out_dir / f"{name}_angles.png", full_ref, title=f"{name}: joint angles"),
         plots.plot_trajectory(traj, out_dir / f"{name}_tip.png", reference, title=f"{name}: fingertip path"),
     ]
     info = {str(f.name): f.stat().st_size for f in files}
@@ -65,6 +66,23 @@ def gallery_item(name: str, model, traj, reference=None, *, out_dir=MEDIA, video
     return info
 
 
+def run_item(run_dir, a) -> dict:
+    """A gallery item from a training run: the trained rollout with its target as the ghost."""
+    import json
+
+    from mjx_finger.tasks import make_task
+    from mjx_finger.trajectory import Trajectory
+
+    run_dir = pathlib.Path(run_dir)
+    config = json.loads((run_dir / "config.json").read_text())
+    traj = Trajectory.load_npz(run_dir / "trajectory.npz")
+    target = make_task(config["task"], dt_s=config["dt_s"], reference=config.get("reference")).target
+    ref = target if target.q_rad is None else rollout_c(load_model(timestep_s=config["dt_s"]), np.asarray(target.forces_n))
+    name = f"trained_{config['task']}_{config['controller']}"
+    return gallery_item(name, load_model(timestep_s=config["dt_s"]), traj, reference=ref, out_dir=a.out,
+                        width=a.width, height=a.height, fps=a.fps)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(MEDIA))
@@ -72,6 +90,8 @@ def main(argv=None) -> int:
     p.add_argument("--height", type=int, default=VIDEO_OPTIONS["height"])
     p.add_argument("--fps", type=float, default=VIDEO_OPTIONS["fps"])
     p.add_argument("--only", default=None, help=f"comma-separated subset of {list(PROFILES)}")
+    p.add_argument("--runs", nargs="*", default=[],
+                   help="training run folders (python -m train ... --out DIR) to add as trained_<task>_<controller>")
     a = p.parse_args(argv)
     names = a.only.split(",") if a.only else list(PROFILES)
     unknown = [n for n in names if n not in PROFILES]
@@ -84,6 +104,8 @@ def main(argv=None) -> int:
         traj = rollout_c(m, PROFILES[name]())
         info = gallery_item(name, m, traj, out_dir=a.out, width=a.width, height=a.height, fps=a.fps)
         fps.append(info["render_fps"])
+    for run in a.runs:
+        fps.append(run_item(run, a)["render_fps"])
     print(f"done in {time.perf_counter() - t0:.1f} s; mean render speed {np.mean(fps):.1f} frames/s "
           f"at {a.width}x{a.height}")
     return 0

@@ -80,9 +80,53 @@ def scale_moment_arm(spec: mujoco.MjSpec, tendon: str, joint: str, scale: float)
     site.pos = [p * scale for p in site.pos]
 
 
+KEY_STROKE_M = 0.02
+"""Default key travel (m): a real key travels ~10 mm and the finger is a 2:1 replica."""
+KEY_MASS_KG = 0.05
+KEY_CONTACT_SOLREF = (0.005, 1.0)
+"""Key-fingertip contact softness: 5 ms time constant, critically damped.  Soft enough
+that the contact force (and its gradient) changes smoothly over ~1 mm of penetration,
+stiff enough that the fingertip sinks < 2 mm into the key at 10 N."""
+
+
+def add_piano_key(spec: mujoco.MjSpec, *, stroke_m: float = KEY_STROKE_M, mass_kg: float = KEY_MASS_KG,
+                  full_press_force_n: float = C.KEY_FULL_PRESS_FORCE_N, damping_ns_m: float = 1.0) -> None:
+    """Add the piano key: a body on a vertical slide joint ``key`` with a spring.
+
+    Placement (thesis): key top at z = -0.075 m, front edge at x = 0.075 m, extending
+    in +x.  The spring stiffness is ``full_press_force_n / stroke_m`` (10 N at the
+    bottom of the stroke), the joint range ``[-stroke_m, 0]`` is the key's travel
+    (bottom and top stops).  The key is gravity-compensated, so it rests at its top
+    stop without preload.  Only the fingertip pad collides with it (frictionless).
+    """
+    for name, value in (("stroke_m", stroke_m), ("mass_kg", mass_kg), ("full_press_force_n", full_press_force_n)):
+        if not (value > 0 and math.isfinite(value)):
+            raise ModelError(f"piano key {name} must be > 0, got {value}")
+    length, half_h = 0.12, 0.006
+    key = spec.worldbody.add_body(name="key", pos=[C.KEY_FRONT_X_M, 0.0, C.KEY_TOP_Z_M], gravcomp=1.0)
+    key.add_joint(name="key", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
+                  range=[-stroke_m, 0.0], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                  stiffness=[full_press_force_n / stroke_m, 0, 0], springref=0.0,
+                  damping=[damping_ns_m, 0, 0])
+    key.add_geom(name="key_top", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[length / 2, 0.0, -half_h],
+                 size=[length / 2, 0.015, half_h], mass=mass_kg, rgba=[0.97, 0.97, 0.95, 1.0],
+                 contype=0, conaffinity=1, condim=1, solref=list(KEY_CONTACT_SOLREF))
+    key.add_site(name="key_top", pos=[length / 2, 0.0, 0.0], size=[0.002, 0, 0])
+    pad = spec.geom("fingertip_pad")
+    if pad is None:
+        raise ModelError("the model has no geom 'fingertip_pad' to press the key with")
+    pad.contype = 1
+    pad.conaffinity = 0
+    pad.condim = 1
+    pad.solref = list(KEY_CONTACT_SOLREF)
+
+
 def load_spec(
     path: str | pathlib.Path | None = None,
     *,
+    piano_key: bool = False,
+    key_stroke_m: float = KEY_STROKE_M,
+    key_mass_kg: float = KEY_MASS_KG,
     damping_nms: Mapping[str, float] | None = None,
     masses_kg: Mapping[str, float] | None = None,
     joint_range_deg: Mapping[str, tuple[float, float]] | None = None,
@@ -141,6 +185,8 @@ def load_spec(
             if not (value > 0 and math.isfinite(value)):
                 raise ModelError(f"max force of {tendon} must be > 0 N, got {value}")
             spec.actuator(tendon).ctrlrange = [0.0, float(value)]
+    if piano_key:
+        add_piano_key(spec, stroke_m=key_stroke_m, mass_kg=key_mass_kg)
     return spec
 
 
@@ -156,6 +202,8 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
 
     Args:
       path: an MJCF file; default ``models/finger.xml``.
+      piano_key: add the piano key (see :func:`add_piano_key`); ``key_stroke_m``
+        (default 0.02 m) and ``key_mass_kg`` (0.05 kg) set its travel and mass.
       damping_nms: ``{"MCP": 0.1, ...}`` joint damping overrides (N*m*s/rad).
       masses_kg: ``{"proximal": 0.15, ...}`` phalanx masses (kg); inertia scales along.
       joint_range_deg: ``{"PIP": (-40, 120), ...}`` flexion limits (degrees).

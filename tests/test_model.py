@@ -149,3 +149,31 @@ def test_generated_xml_is_up_to_date(tmp_path):
     out = tmp_path / "finger.xml"
     module.main(out)
     assert out.read_text() == FINGER_XML.read_text(), "run `python models/build_finger.py`"
+
+
+def test_piano_key_is_an_option_with_the_documented_spring():
+    assert load_model().njnt == 3  # no key unless asked for
+    m = load_model(piano_key=True, key_stroke_m=0.02)
+    key = m.joint("key")
+    stroke = -key.range[0]
+    assert stroke == pytest.approx(0.02)
+    assert key.stiffness[0] * stroke == pytest.approx(C.KEY_FULL_PRESS_FORCE_N)  # 10 N at full press
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    top = d.site_xpos[m.site("key_top").id]
+    assert top[2] == pytest.approx(C.KEY_TOP_Z_M) and d.geom_xpos[m.geom("key_top").id][0] > C.KEY_FRONT_X_M
+    with pytest.raises(ModelError, match="stroke_m must be > 0"):
+        load_model(piano_key=True, key_stroke_m=0.0)
+
+
+def test_pressing_the_key_mjx_matches_c(finger_mjx):
+    """FP = 10 N flexes the finger onto the key and pushes it down; MJX agrees with C."""
+    from mjx_finger.sim import rollout_c, rollout_jit, to_mjx
+
+    m = load_model(piano_key=True)
+    forces = np.tile([0.0, 0.0, 10.0, 0.0], (600, 1))
+    tr_c = rollout_c(m, forces)
+    depth = -tr_c.qpos[:, m.joint("key").qposadr[0]]
+    assert depth.max() > 0.005  # the key moved down by more than 5 mm
+    tr_x = rollout_jit(to_mjx(m), forces)
+    np.testing.assert_allclose(tr_x.qpos, tr_c.qpos, atol=1e-5)
