@@ -10,16 +10,12 @@ from mujoco import mjx
 from mjx_finger import constants as C
 
 
-def _finger_dofs(m) -> list[int]:
-    return [m.joint(j).dofadr[0] for j in C.JOINTS] if isinstance(m, mujoco.MjModel) else None
-
-
 def moment_arms_c(m: mujoco.MjModel, q_rad) -> np.ndarray:
     """Moment arms at joint angles ``q_rad [N, 3]`` -> ``[N, 4 tendons, 3 joints]`` (m)."""
     q_rad = np.atleast_2d(np.asarray(q_rad, dtype=float))
     d = mujoco.MjData(m)
     qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
-    dofs = _finger_dofs(m)
+    dofs = [m.joint(j).dofadr[0] for j in C.JOINTS]
     tendons = [m.tendon(t).id for t in C.TENDONS]
     out = np.empty((len(q_rad), len(C.TENDONS), len(C.JOINTS)))
     jac = np.zeros((m.ntendon, m.nv))

@@ -15,7 +15,6 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from mjx_finger import constants as C
 from mjx_finger.controllers import make_controller
 from mjx_finger.io_utils import atomic_path, write_json
 from mjx_finger.losses import angle_rmse_rad, fingertip_rmse_m, parse_loss
@@ -122,14 +121,15 @@ class Setup:
     mjx_model: object
     controller: object
     loss_spec: str
+    metric: object
     loss_fn: object
     optimizer: object
 
 
 def build(config: TrainConfig) -> Setup:
     config.validate()
-    task = make_task(config.task, dt_s=config.dt_s, reference=config.reference)
     m = load_model(timestep_s=config.dt_s)
+    task = make_task(config.task, dt_s=config.dt_s, reference=config.reference, model=m)
     mx = to_mjx(m)
     options = {"knots_per_s": config.knots_per_s} if config.controller == "spline" else {}
     controller = make_controller(config.controller, task.n_steps, config.dt_s, **options)
@@ -149,7 +149,7 @@ def build(config: TrainConfig) -> Setup:
             init_value=lr / 10, peak_value=lr, warmup_steps=min(10, config.steps),
             decay_steps=max(config.steps, 11), end_value=lr / 20)
         optimizer = optax.chain(optax.clip_by_global_norm(config.clip_norm), optax.adam(schedule))
-    return Setup(config, task, m, mx, controller, loss_spec, loss_fn, optimizer)
+    return Setup(config, task, m, mx, controller, loss_spec, metric, loss_fn, optimizer)
 
 
 def _dummy_traj(target):
@@ -351,7 +351,7 @@ def score(setup: Setup, params):
     """
     forces = np.asarray(jax.jit(setup.controller.forces)(params))
     tr = rollout_c(setup.model, np.clip(forces, 0.0, None))
-    return float(parse_loss(setup.loss_spec)(tr, setup.task.target)), tr, forces
+    return float(setup.metric(tr, setup.task.target)), tr, forces
 
 
 def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, init_rmse=None) -> dict:
