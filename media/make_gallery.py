@@ -76,11 +76,18 @@ def run_item(run_dir, a) -> dict:
     run_dir = pathlib.Path(run_dir)
     config = json.loads((run_dir / "config.json").read_text())
     traj = Trajectory.load_npz(run_dir / "trajectory.npz")
-    target = make_task(config["task"], dt_s=config["dt_s"], reference=config.get("reference")).target
-    ref = target if target.q_rad is None else rollout_c(load_model(timestep_s=config["dt_s"]), np.asarray(target.forces_n))
-    name = f"trained_{config['task']}_{config['controller']}"
-    return gallery_item(name, load_model(timestep_s=config["dt_s"]), traj, reference=ref, out_dir=a.out,
-                        width=a.width, height=a.height, fps=a.fps)
+    key = bool(config.get("piano_key"))
+    m = load_model(timestep_s=config["dt_s"], piano_key=key)
+    target = make_task(config["task"], dt_s=config["dt_s"], reference=config.get("reference"), model=m).target
+    if target.q_rad is None:
+        ref = target  # a fingertip path: drawn as a trace
+    elif target.forces_n is None:
+        ref = target.to_trajectory()  # a kinematic target (the keystroke): the ghost follows its joints
+    else:
+        ref = rollout_c(load_model(timestep_s=config["dt_s"]), np.asarray(target.forces_n))
+    name = f"trained_{config['task']}_{config['controller']}" + ("_no_key" if config["task"] == "keystroke"
+                                                                  and not key else "")
+    return gallery_item(name, m, traj, reference=ref, out_dir=a.out, width=a.width, height=a.height, fps=a.fps)
 
 
 def main(argv=None) -> int:
@@ -89,11 +96,11 @@ def main(argv=None) -> int:
     p.add_argument("--width", type=int, default=VIDEO_OPTIONS["width"])
     p.add_argument("--height", type=int, default=VIDEO_OPTIONS["height"])
     p.add_argument("--fps", type=float, default=VIDEO_OPTIONS["fps"])
-    p.add_argument("--only", default=None, help=f"comma-separated subset of {list(PROFILES)}")
+    p.add_argument("--only", default=None, help=f"comma-separated subset of {list(PROFILES)} ('' for none)")
     p.add_argument("--runs", nargs="*", default=[],
                    help="training run folders (python -m train ... --out DIR) to add as trained_<task>_<controller>")
     a = p.parse_args(argv)
-    names = a.only.split(",") if a.only else list(PROFILES)
+    names = [n for n in a.only.split(",") if n] if a.only is not None else list(PROFILES)
     unknown = [n for n in names if n not in PROFILES]
     if unknown:
         p.error(f"unknown profile(s) {unknown}; choose from {list(PROFILES)}")

@@ -31,6 +31,19 @@ def planar_tip(q_rad, lengths_m=C.LENGTHS_M) -> np.ndarray:
     return np.stack([(lengths * np.cos(cum)).sum(-1), -(lengths * np.sin(cum)).sum(-1)], axis=-1)
 
 
+def planar_joints(q_rad, lengths_m=C.LENGTHS_M) -> np.ndarray:
+    """MCP, PIP, DIP and fingertip x-z ``[..., 4, 2]`` (m) for joint angles ``q [..., 3]``."""
+    cum = np.cumsum(np.asarray(q_rad, dtype=float), axis=-1)
+    lengths = np.asarray(lengths_m)
+    seg = np.stack([lengths * np.cos(cum), -lengths * np.sin(cum)], axis=-1)  # [..., 3, 2]
+    return np.concatenate([np.zeros_like(seg[..., :1, :]), np.cumsum(seg, axis=-2)], axis=-2)
+
+
+def model_lengths_m(m: mujoco.MjModel) -> np.ndarray:
+    """Proximal, middle and distal lengths (m) as the model has them (joint to joint, DIP to tip)."""
+    return np.array([m.body("middle").pos[0], m.body("distal").pos[0], m.site("fingertip").pos[0]])
+
+
 def _tip_jacobian(q, lengths):
     cum = np.cumsum(q)
     jac = np.zeros((2, 3))
@@ -54,7 +67,7 @@ def inverse_kinematics(tip_xz_m, q0_rad=None, *, m: mujoco.MjModel | None = None
     if m is not None:
         ids = [m.joint(j).id for j in C.JOINTS]
         lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
-        lengths = np.array([m.body("middle").pos[0], m.body("distal").pos[0], m.site("fingertip").pos[0]])
+        lengths = model_lengths_m(m)
     q = np.zeros(3) if q0_rad is None else np.array(q0_rad, dtype=float)
     out = np.empty((len(tip_xz_m), 3))
     for k, target in enumerate(np.asarray(tip_xz_m, dtype=float)):

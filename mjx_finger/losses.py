@@ -27,6 +27,7 @@ class Target:
       q_rad, qdot_rad_s: ``[T, 3]`` joint angles (rad) and velocities (rad/s), or None.
       joints_xz_m: ``[T, 4, 2]`` MCP, PIP, DIP, tip positions (m), or None.
       forces_n: ``[T, 4]`` the forces that generated the target, or None.
+      key_depth_m: ``[T]`` the piano key's depth to reach (m, >= 0 pressed), or None.
       weight: ``[T]`` per-sample weights (>= 0) for the losses, or None (uniform).
         The trainer's horizon curriculum uses it to score only the first part of
         the run; reported metrics never set it.
@@ -39,6 +40,7 @@ class Target:
     joints_xz_m: jax.Array | None = None
     forces_n: jax.Array | None = None
     weight: jax.Array | None = None
+    key_depth_m: jax.Array | None = None
 
     def replace(self, **changes) -> "Target":
         return dataclasses.replace(self, **changes)
@@ -46,6 +48,17 @@ class Target:
     def to_numpy(self) -> "Target":
         """A copy with every (present) field as a numpy array."""
         return jax.tree_util.tree_map(np.asarray, self)
+
+    def to_trajectory(self) -> Trajectory:
+        """The target as a :class:`Trajectory` (for plots and the renderer's ghost); needs
+        ``q_rad``.  Fields it lacks (tendon lengths, forces if absent) are NaN."""
+        q = np.asarray(_need(self, "q_rad", "to_trajectory"))
+        n = len(q)
+        forces = np.asarray(self.forces_n) if self.forces_n is not None else np.full((n, 4), np.nan)
+        return Trajectory(time_s=np.asarray(self.time_s), qpos=q, qvel=np.asarray(self.qdot_rad_s), q_rad=q,
+                          qdot_rad_s=np.asarray(self.qdot_rad_s), tip_xz_m=np.asarray(self.tip_xz_m),
+                          joints_xz_m=np.asarray(self.joints_xz_m), tendon_length_m=np.full((n, 4), np.nan),
+                          tendon_force_n=forces, key_depth_m=self.key_depth_m)
 
     @classmethod
     def from_trajectory(cls, tr: Trajectory, forces_n=None) -> "Target":
@@ -100,11 +113,32 @@ def positions_rmse_m(sim: Trajectory, target: Target):
     return jnp.sqrt(_mean((sim.joints_xz_m[:, 1:] - ref[:, 1:]) ** 2, target))
 
 
+def key_depth_rmse_m(sim: Trajectory, target: Target):
+    """RMS error of the piano key's depth (m); needs a model with the key."""
+    ref = _need(target, "key_depth_m", "key_depth")
+    if sim.key_depth_m is None:
+        raise ValueError("loss 'key_depth' needs a model with the piano key (load_model(piano_key=True)); "
+                         "drop it from --loss for a model without the key")
+    return jnp.sqrt(_mean((sim.key_depth_m - ref) ** 2, target))
+
+
+def effort_rms_n(sim: Trajectory, target: Target):
+    """RMS tendon tension over samples and the four tendons (N): a muscle-effort penalty.
+
+    Added with a small weight it picks, among the force patterns that make the same
+    movement (4 tendons for 3 joints), the one with the least summed squared tension,
+    the classic criterion for muscle redundancy.
+    """
+    return jnp.sqrt(_mean(sim.tendon_force_n ** 2, target))
+
+
 LOSSES = {
     "tip": fingertip_rmse_m,
     "angles": angles_velocities_rmse,
     "joint_angles": angle_rmse_rad,
     "positions": positions_rmse_m,
+    "key_depth": key_depth_rmse_m,
+    "effort": effort_rms_n,
 }
 """Single losses by name; combine with ``+`` and weights, e.g. ``"tip+0.01*angles"``."""
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import pathlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import mujoco
 
@@ -82,42 +82,62 @@ def scale_moment_arm(spec: mujoco.MjSpec, tendon: str, joint: str, scale: float)
 
 KEY_STROKE_M = 0.02
 """Default key travel (m): a real key travels ~10 mm and the finger is a 2:1 replica."""
+KEY_LENGTH_M = 0.12
+"""Length of the key top along +x from its front edge (m)."""
+KEY_HEIGHT_M = 0.04
+"""Height of the key's box (m; a real key is about 2.5 cm, the finger is 2:1).  A thin box
+lets a hard-pressed fingertip tunnel through it, once its pad is past the box's middle."""
 KEY_MASS_KG = 0.05
-KEY_CONTACT_SOLREF = (0.005, 1.0)
-"""Key-fingertip contact softness: 5 ms time constant, critically damped.  Soft enough
-that the contact force (and its gradient) changes smoothly over ~1 mm of penetration,
-stiff enough that the fingertip sinks < 2 mm into the key at 10 N."""
+KEY_DAMPING_NS_M = 10.0
+"""The key's damping (N s/m): about critical for 50 g on a 500 N/m spring (2 sqrt(k m) = 10),
+as a real key's felt makes it; lightly damped, key, contact and finger ring."""
+KEY_CONTACT_SOLREF = (0.01, 1.0)
+"""Key-fingertip contact softness: 10 ms time constant, critically damped.  The pad sinks
+0.9 mm into the key at 10 N, so the contact force (and its gradient) grows smoothly over
+about a millimetre.  5 ms rang: the light distal phalanx, the contact and the reflex's
+one-step delay oscillated with a 6 ms period at the 2 ms keystroke step, and the
+keystroke's loss jumped between runs that differed by 1e-15 N."""
+KEY_FRICTION = 1.0
+"""Sliding friction between the fingertip pad and the key top (skin on a key: about 0.5-1).
+Frictionless, the finger slides off the key while it presses (the push has to be exactly
+vertical), which no pianist's finger does."""
+KEY_STOP_SOLREF = (0.002, 1.0)
+"""The key's bottom (and top) stop: as stiff as the finger's joint limits (2 ms, the
+shortest time constant MuJoCo keeps stable at a 1 ms step), so pressing harder than
+the spring's 10 N barely moves the key past its stroke."""
 
 
 def add_piano_key(spec: mujoco.MjSpec, *, stroke_m: float = KEY_STROKE_M, mass_kg: float = KEY_MASS_KG,
-                  full_press_force_n: float = C.KEY_FULL_PRESS_FORCE_N, damping_ns_m: float = 1.0) -> None:
+                  full_press_force_n: float = C.KEY_FULL_PRESS_FORCE_N, damping_ns_m: float = KEY_DAMPING_NS_M) -> None:
     """Add the piano key: a body on a vertical slide joint ``key`` with a spring.
 
     Placement (thesis): key top at z = -0.075 m, front edge at x = 0.075 m, extending
     in +x.  The spring stiffness is ``full_press_force_n / stroke_m`` (10 N at the
     bottom of the stroke), the joint range ``[-stroke_m, 0]`` is the key's travel
     (bottom and top stops).  The key is gravity-compensated, so it rests at its top
-    stop without preload.  Only the fingertip pad collides with it (frictionless).
+    stop without preload.  Only the fingertip pad collides with it (sliding friction ``KEY_FRICTION``).
     """
     for name, value in (("stroke_m", stroke_m), ("mass_kg", mass_kg), ("full_press_force_n", full_press_force_n)):
         if not (value > 0 and math.isfinite(value)):
             raise ModelError(f"piano key {name} must be > 0, got {value}")
-    length, half_h = 0.12, 0.006
+    length, half_h = KEY_LENGTH_M, KEY_HEIGHT_M / 2
     key = spec.worldbody.add_body(name="key", pos=[C.KEY_FRONT_X_M, 0.0, C.KEY_TOP_Z_M], gravcomp=1.0)
     key.add_joint(name="key", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
                   range=[-stroke_m, 0.0], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                   stiffness=[full_press_force_n / stroke_m, 0, 0], springref=0.0,
-                  damping=[damping_ns_m, 0, 0])
+                  damping=[damping_ns_m, 0, 0], solref_limit=list(KEY_STOP_SOLREF))
     key.add_geom(name="key_top", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[length / 2, 0.0, -half_h],
                  size=[length / 2, 0.015, half_h], mass=mass_kg, rgba=[0.97, 0.97, 0.95, 1.0],
-                 contype=0, conaffinity=1, condim=1, solref=list(KEY_CONTACT_SOLREF))
+                 contype=0, conaffinity=1, condim=3, friction=[KEY_FRICTION, 0.005, 0.0001],
+                 solref=list(KEY_CONTACT_SOLREF))
     key.add_site(name="key_top", pos=[length / 2, 0.0, 0.0], size=[0.002, 0, 0])
     pad = spec.geom("fingertip_pad")
     if pad is None:
         raise ModelError("the model has no geom 'fingertip_pad' to press the key with")
     pad.contype = 1
     pad.conaffinity = 0
-    pad.condim = 1
+    pad.condim = 3
+    pad.friction = [KEY_FRICTION, 0.005, 0.0001]
     pad.solref = list(KEY_CONTACT_SOLREF)
 
 
@@ -133,6 +153,7 @@ def load_spec(
     moment_arm_scale: Mapping[str | tuple[str, str], float] | None = None,
     max_force_n: Mapping[str, float] | None = None,
     timestep_s: float | None = None,
+    surgery: Sequence[Mapping] = (),
 ) -> mujoco.MjSpec:
     """The finger as an editable ``MjSpec``, with the options of :func:`load_model` applied."""
     spec = _parse_spec(pathlib.Path(path) if path is not None else FINGER_XML)
@@ -187,6 +208,10 @@ def load_spec(
             spec.actuator(tendon).ctrlrange = [0.0, float(value)]
     if piano_key:
         add_piano_key(spec, stroke_m=key_stroke_m, mass_kg=key_mass_kg)
+    if surgery:
+        from mjx_finger.surgery import apply_surgery
+
+        apply_surgery(spec, surgery)
     return spec
 
 
@@ -211,6 +236,8 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         ``{("FP", "MCP"): 0.5}`` (one crossing): multiplies the pulley radius.
       max_force_n: ``{"FS": 20.0}`` upper actuator limits (N).
       timestep_s: the simulation/control step (s), default 0.001.
+      surgery: tendon modifications, applied last, e.g. ``[{"op": "cut", "tendon": "FS"}]``
+        (``mjx_finger.surgery`` lists the operations).
 
     Raises:
       FileNotFoundError: ``path`` does not exist.

@@ -179,3 +179,51 @@ def plot_trajectory(traj: Trajectory, path, reference: Trajectory | None = None,
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best")
     return _save(fig, path)
+
+
+def plot_keystroke(traj: Trajectory, path, *, target=None, stroke_m: float | None = None,
+                   unloaded: Trajectory | None = None, pressed_depth_m: float = 0.001,
+                   title: str = "keystroke: tendon forces and key depth") -> pathlib.Path:
+    """Key depth (mm, top) and the four tendon tensions (N, bottom) against time (s).
+
+    Args:
+      traj: the keystroke rollout (with the key: ``key_depth_m`` set).
+      target: the task's :class:`~mjx_finger.losses.Target` (its ``key_depth_m`` dashed).
+      stroke_m: the key's stroke (a dotted line at the bottom).
+      unloaded: the same movement trained without the key; its forces are drawn dashed.
+      pressed_depth_m: samples deeper than this are shaded as "pressed".
+    """
+    traj, unloaded = _np(traj), _np(unloaded)
+    fig = _figure(7.0, 5.6)
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[1, 1.6])
+    depth = traj.key_depth_m
+    ref_depth = None if target is None or target.key_depth_m is None else np.asarray(target.key_depth_m)
+    if depth is not None:
+        top.plot(traj.time_s, 1000 * depth, color="black", lw=1.6, label="key depth")
+    if ref_depth is not None:
+        top.plot(np.asarray(target.time_s), 1000 * ref_depth, color="#1f6fd9", ls="--", lw=1.4, label="target")
+    if stroke_m is not None:
+        top.axhline(1000 * stroke_m, color="0.5", ls=":", lw=1.0, label="bottom of the stroke")
+    top.set_ylabel("depth (mm)")
+    top.invert_yaxis()
+    top.grid(True, alpha=0.3)
+    top.legend(fontsize="small", loc="lower right")
+    top.set_title(title)
+    shade = depth if depth is not None else ref_depth
+    for i, name in enumerate(C.TENDONS):
+        bottom.plot(traj.time_s, traj.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.6, label=name)
+        if unloaded is not None:
+            bottom.plot(unloaded.time_s, unloaded.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.1,
+                        ls="--", alpha=0.8)
+    if unloaded is not None:
+        bottom.plot([], [], color="grey", ls="--", label="without the key")
+    if shade is not None:
+        for ax in (top, bottom):
+            ax.fill_between(traj.time_s[: len(shade)], 0, 1, where=shade[: len(traj.time_s)] > pressed_depth_m,
+                            color="0.85", alpha=0.5, transform=ax.get_xaxis_transform(), lw=0)
+    bottom.set_xlabel("time (s)")
+    bottom.set_ylabel("tension (N)")
+    bottom.set_ylim(bottom=0)
+    bottom.grid(True, alpha=0.3)
+    bottom.legend(ncol=5, fontsize="small", loc="upper right")
+    return _save(fig, path)

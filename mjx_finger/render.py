@@ -662,12 +662,15 @@ def main(argv=None) -> int:
     p.add_argument("--slowmo", type=float, default=1.0, help="slow-motion factor (2 = half speed)")
     p.add_argument("--reference", default=None, help="reference trajectory .npz, drawn as a ghost")
     p.add_argument("--model", default=None, help="MJCF file (default: the bundled finger)")
+    p.add_argument("--piano-key", action="store_true", default=None,
+                   help="add the piano key (default: when the trajectory has a key depth)")
     p.add_argument("--camera", default="side")
     p.add_argument("--no-fit", action="store_true", help="use the camera as defined in the model")
     a = p.parse_args(argv)
     try:
-        m = load_model(a.model)
         traj = Trajectory.load_npz(a.traj)
+        key = a.piano_key if a.piano_key is not None else traj.key_depth_m is not None
+        m = load_model(a.model, piano_key=key)
         ref = Trajectory.load_npz(a.reference) if a.reference else None
         stats = render_video(m, traj, a.out, reference=ref, fps=a.fps, width=a.width, height=a.height,
                              slowmo=a.slowmo, camera=a.camera, fit=not a.no_fit)

@@ -24,9 +24,44 @@ from mujoco import mjx
 from mjx_finger import constants as C
 from mjx_finger.trajectory import Trajectory
 
+KEY_JOINT = "key"
+"""The piano key's slide joint (``load_model(piano_key=True)``); its depth is ``-qpos``."""
+
 
 class SimulationError(ValueError):
-    """Bad rollout input (forces, state); the message names the problem and the fix."""
+    """Bad rollout input (forces, state) or a diverged simulation; the message names the
+    problem and the fix."""
+
+
+MAX_JOINT_SPEED_RAD_S = 500.0
+"""A joint (or the key, in m/s) moving faster than this has diverged: the finger's fastest
+movements in the thesis stay below 30 rad/s."""
+
+
+def _divergence_message(t_s: float, what: str) -> str:
+    return (f"the simulation diverged at t = {t_s:.4g} s: {what}. Use a shorter timestep "
+            f"(timestep_s), smoother forces or less extreme model parameters")
+
+
+def check_trajectory(tr: Trajectory, max_speed_rad_s: float = MAX_JOINT_SPEED_RAD_S) -> Trajectory:
+    """Return ``tr`` unchanged if it is sane, else raise :class:`SimulationError` naming the
+    first bad sample: a NaN/inf state or a speed above ``max_speed_rad_s``.
+
+    MJX (under ``jit``) cannot raise, so a diverged MJX rollout comes back as numbers;
+    call this on its result at the edge (:func:`rollout_checked` does)."""
+    qpos, qvel = np.asarray(tr.qpos), np.asarray(tr.qvel)
+    t = np.asarray(tr.time_s)
+    if qpos.ndim != 2:
+        raise ValueError(f"check_trajectory takes one unbatched trajectory, got qpos shape {qpos.shape}")
+    bad_value = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
+    with np.errstate(invalid="ignore"):
+        too_fast = np.nan_to_num(np.abs(qvel), nan=0.0).max(axis=1) > max_speed_rad_s
+    if bad_value.any() or too_fast.any():
+        k = int(np.argmax(bad_value | too_fast))
+        what = ("the state became NaN or inf" if bad_value[k] else
+                f"a joint moves at {np.abs(qvel[k]).max():.3g} rad/s (bound {max_speed_rad_s:g})")
+        raise SimulationError(_divergence_message(float(t[k]), f"sample {k}, {what}"))
+    return tr
 
 
 def to_mjx(m: mujoco.MjModel) -> mjx.Model:
@@ -89,7 +124,7 @@ def check_forces(forces_n, max_force_n=C.MAX_TENDON_FORCE_N, nu: int = len(C.TEN
                               f"{f[tuple(bad)]:.4g} N at index {tuple(bad)}")
 
 
-def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None) -> Trajectory:
+def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=None) -> Trajectory:
     """Simulate ``T`` steps under tendon tensions ``forces_n [T, 4]`` (N; FS, IO, FP, ED).
 
     Args:
@@ -97,6 +132,9 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None) -> Traje
         gradients flow to parameters such as ``dof_damping`` or ``body_mass``.
       forces_n: ``[T, 4]`` tensions, zero-order hold, one row per ``mx.opt.timestep``.
       qpos0, qvel0: initial state ``[nq]``, ``[nv]``; default: ``mx``'s qpos0, at rest.
+      reflex: a :class:`mjx_finger.reflex.Reflex`, or None: then ``forces_n`` is the
+        feedforward and the stretch reflex adds feedback (closed loop); the applied
+        tensions are in the result's ``tendon_force_n``.
 
     Returns:
       a :class:`Trajectory` of ``T`` samples (sample ``k`` at ``t = k*dt``).
@@ -111,20 +149,26 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None) -> Traje
     joint_bodies = [mjx.name2id(mx, mujoco.mjtObj.mjOBJ_BODY, b) for b in C.BODIES]
     finger_qadr = np.array([mx.jnt_qposadr[mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in C.JOINTS])
     finger_vadr = np.array([mx.jnt_dofadr[mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in C.JOINTS])
+    key = mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, KEY_JOINT)
+    tendons = np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_TENDON, t) for t in C.TENDONS])
+    max_force = mx.actuator_ctrlrange[:, 1]
 
-    def step(carry, ctrl):
-        qpos, qvel, warm = carry
+    def step(carry, x):
+        qpos, qvel, warm, length, length_before = carry
+        k, ctrl = x
+        if reflex is not None:
+            ctrl = reflex.tension(k, ctrl, length[tendons], length_before[tendons], max_force)
         d = d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
         d = mjx.step(mx, d)
         # After mjx.step, positions/lengths/forces are those of the forward pass at
         # the start of the step, i.e. of the input state (qpos, qvel).
         xz = jnp.concatenate([d.xpos[jnp.array(joint_bodies)], d.site_xpos[tip][None]], axis=0)[:, ::2]
         sample = (qpos, qvel, xz, d.ten_length, d.actuator_force)
-        return (d.qpos, d.qvel, d.qacc_warmstart), sample
+        return (d.qpos, d.qvel, d.qacc_warmstart, d.ten_length, length), sample
 
-    carry0 = (qpos0, qvel0, d0.qacc_warmstart)
-    _, (qpos, qvel, xz, ten_len, act_force) = jax.lax.scan(step, carry0, forces_n)
     n = forces_n.shape[0]
+    carry0 = (qpos0, qvel0, d0.qacc_warmstart, d0.ten_length, d0.ten_length)
+    _, (qpos, qvel, xz, ten_len, act_force) = jax.lax.scan(step, carry0, (jnp.arange(n), forces_n))
     return Trajectory(
         time_s=jnp.arange(n, dtype=qpos.dtype) * mx.opt.timestep,
         qpos=qpos,
@@ -135,6 +179,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None) -> Traje
         joints_xz_m=xz,
         tendon_length_m=ten_len,
         tendon_force_n=act_force,
+        key_depth_m=-qpos[:, int(mx.jnt_qposadr[key])] if key >= 0 else None,
     )
 
 
@@ -142,8 +187,20 @@ rollout_jit = jax.jit(rollout)
 """``jax.jit(rollout)``: compiled once per model structure and horizon."""
 
 
-def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None) -> Trajectory:
-    """The same rollout with C MuJoCo (``mj_step``), for checks and as a baseline."""
+def rollout_checked(mx: mjx.Model, forces_n, qpos0=None, qvel0=None,
+                    max_speed_rad_s: float = MAX_JOINT_SPEED_RAD_S) -> Trajectory:
+    """:func:`rollout_jit` followed by :func:`check_trajectory` (one trajectory, not batched):
+    a diverged simulation raises :class:`SimulationError` instead of returning numbers."""
+    return check_trajectory(rollout_jit(mx, forces_n, qpos0, qvel0), max_speed_rad_s)
+
+
+def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
+              max_speed_rad_s: float = MAX_JOINT_SPEED_RAD_S, reflex=None) -> Trajectory:
+    """The same rollout with C MuJoCo (``mj_step``), for checks and as a baseline.
+
+    Raises :class:`SimulationError` at the step where the simulation diverges (a
+    speed above ``max_speed_rad_s``, a NaN/inf state, or MuJoCo's own bad-acceleration
+    reset), instead of returning the numbers.  ``reflex``: as in :func:`rollout`."""
     check_forces(forces_n, nu=m.nu)
     f = np.asarray(forces_n, dtype=np.float64)
     d = mujoco.MjData(m)
@@ -156,14 +213,30 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None) -> Trajectory
     qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
     vadr = [m.joint(j).dofadr[0] for j in C.JOINTS]
     out = {k: [] for k in ("qpos", "qvel", "xz", "len", "force")}
-    for ctrl in f:
+    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    tendons = [m.tendon(t).id for t in C.TENDONS]
+    if reflex is not None:
+        reflex = reflex.to_numpy()
+        max_force = m.actuator_ctrlrange[:, 1]
+    length = length_before = np.zeros(len(tendons))
+    for k, ctrl in enumerate(f):
+        if reflex is not None:
+            ctrl = reflex.tension(k, ctrl, length, length_before, max_force, xp=np)
         d.ctrl[:] = ctrl
         qpos, qvel = d.qpos.copy(), d.qvel.copy()
         mujoco.mj_step(m, d)
+        if d.warning[bad_qacc].number > 0:
+            raise SimulationError(_divergence_message(k * m.opt.timestep, f"step {k}, MuJoCo found a "
+                                                      "non-finite acceleration and reset the state"))
+        speed = np.abs(d.qvel).max(initial=0.0)
+        if not speed <= max_speed_rad_s:  # also catches NaN
+            raise SimulationError(_divergence_message((k + 1) * m.opt.timestep, f"step {k}, a joint moves at "
+                                                      f"{speed:.3g} rad/s (bound {max_speed_rad_s:g})"))
         out["qpos"].append(qpos)
         out["qvel"].append(qvel)
         out["xz"].append(np.concatenate([d.xpos[bodies], d.site_xpos[tip][None]])[:, ::2])
         out["len"].append(d.ten_length.copy())
+        length_before, length = length, d.ten_length[tendons].copy()
         out["force"].append(d.actuator_force.copy())
     qpos, qvel = np.array(out["qpos"]), np.array(out["qvel"])
     xz = np.array(out["xz"])
@@ -171,4 +244,9 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None) -> Trajectory
         time_s=np.arange(len(f)) * m.opt.timestep, qpos=qpos, qvel=qvel,
         q_rad=qpos[:, qadr], qdot_rad_s=qvel[:, vadr], tip_xz_m=xz[:, -1], joints_xz_m=xz,
         tendon_length_m=np.array(out["len"]), tendon_force_n=np.array(out["force"]),
+        key_depth_m=-qpos[:, m.joint(KEY_JOINT).qposadr[0]] if KEY_JOINT in _joint_names(m) else None,
     )
+
+
+def _joint_names(m: mujoco.MjModel) -> set[str]:
+    return {m.joint(i).name for i in range(m.njnt)}

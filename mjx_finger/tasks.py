@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import pathlib
+from typing import Callable
 
 import numpy as np
 
@@ -31,6 +32,18 @@ class Task:
       dt_s: control/simulation step (s).
       default_loss: the loss spec used when the user gives none.
       description: one line for reports.
+      initial_forces: ``fn(model, target) -> forces [T, 4]`` for the spline's
+        inverse start, or None for ``mjx_finger.inverse.initial_forces``.
+      key_stroke_m: the piano key's stroke for keystroke tasks (m), else None.
+      qpos0: the full MuJoCo ``qpos [nq]`` to start from (at rest), or None for the
+        model's (the straight finger).
+      uses_reflex: whether the trainer closes the loop with the stretch reflex by
+        default (``mjx_finger.reflex``).
+      linesearch: the L-BFGS line search the trainer uses by default ("zoom" or
+        "backtracking", see ``train.loop.TrainConfig``).
+      default_steps: optimiser steps the trainer takes by default.
+      knots_per_s: spline knots per second the trainer uses by default.
+      stall_rtol: the trainer's default early stop on a stalled loss (0: off).
     """
 
     name: str
@@ -38,6 +51,14 @@ class Task:
     dt_s: float
     default_loss: str
     description: str
+    initial_forces: Callable | None = None
+    key_stroke_m: float | None = None
+    qpos0: np.ndarray | None = None
+    uses_reflex: bool = False
+    linesearch: str = "zoom"
+    default_steps: int = 100
+    knots_per_s: float = 40.0
+    stall_rtol: float = 0.0
 
     @property
     def n_steps(self) -> int:
@@ -169,22 +190,50 @@ def load_custom_target(path, dt_s: float = 0.001) -> Target:
         return Target(time_s=grid, tip_xz_m=resampled)
     q = np.deg2rad(resampled)
     qdot = np.gradient(q, dt_s, axis=0)
-    from mjx_finger.angles import q_to_theta
+    from mjx_finger.inverse import planar_joints
 
-    theta = q_to_theta(q)
-    lengths = np.asarray(C.LENGTHS_M)
-    pts = [np.zeros((len(q), 2))]
-    for i in range(3):
-        pts.append(pts[-1] + lengths[i] * np.stack([np.sin(theta[:, i]), -np.cos(theta[:, i])], axis=1))
-    joints = np.stack(pts, axis=1)
+    joints = planar_joints(q)
     return Target(time_s=grid, tip_xz_m=joints[:, 3], q_rad=q, qdot_rad_s=qdot, joints_xz_m=joints)
 
 
-TASKS = ("grasp", "sine", "circle", "step", "custom")
+TASKS = ("grasp", "sine", "circle", "step", "keystroke", "custom")
+
+
+DEFAULT_DT_S = {"keystroke": 0.002}
+"""Control steps (s) of tasks that do not use 1 ms: the keystroke's contact makes each
+step dearer, and 2 ms keeps the key's 5 ms contact well resolved."""
+
+
+def default_dt_s(name: str) -> float:
+    """The control step (s) task ``name`` trains at by default."""
+    return DEFAULT_DT_S.get(name, 0.001)
+
+
+def uses_piano_key(name: str, piano_key: bool | None = None) -> bool:
+    """Whether task ``name`` runs with the piano key: ``piano_key`` if given, else the
+    task's default (only ``keystroke`` has the key)."""
+    return (name == "keystroke") if piano_key is None else bool(piano_key)
+
+
+def keystroke_task(dt_s: float, model) -> Task:
+    """The 2 s keystroke (``mjx_finger.piano``); with a key in ``model`` the loss tracks the
+    key's depth and the fingertip, without one only the fingertip (the unloaded keystroke)."""
+    from mjx_finger import piano
+
+    has_key = "key" in {model.joint(i).name for i in range(model.njnt)}
+    stroke = float(-model.jnt_range[model.joint("key").id][0]) if has_key else piano.KEY_STROKE_M
+    target = piano.keystroke_target(dt_s, stroke, m=model, with_key=has_key)
+    loss = "key_depth+tip+" if has_key else "tip+"
+    return Task("keystroke", target, dt_s, loss + piano.EFFORT_WEIGHT_SPEC,
+                f"keystroke: press the key {stroke * 1000:.0f} mm to the bottom, hold, release, 2 s"
+                + ("" if has_key else " (without the key)"),
+                initial_forces=piano.initial_forces, key_stroke_m=stroke,
+                qpos0=piano.keystroke_qpos0(model, target), uses_reflex=True, default_steps=30, knots_per_s=100.0, stall_rtol=1e-3)
 
 
 def make_task(name: str, dt_s: float = 0.001, reference=None, model=None) -> Task:
-    """Build a task by name: ``grasp``, ``sine``, ``circle``, ``step`` or ``custom`` (needs ``reference``)."""
+    """Build a task by name: ``grasp``, ``sine``, ``circle``, ``step``, ``keystroke`` or
+    ``custom`` (needs ``reference``).  ``keystroke`` needs ``model`` (with or without the key)."""
     if name == "grasp":
         return _forced_task(name, grasp_forces, 1.0, dt_s, model, "full grasp: FP = 10 N, 1 s")
     if name == "sine":
@@ -194,10 +243,16 @@ def make_task(name: str, dt_s: float = 0.001, reference=None, model=None) -> Tas
         return _forced_task(name, step_forces, 1.5, dt_s, model, "sudden force change, 1.5 s")
     if name == "circle":
         return Task(name, circle_target(1.0, dt_s), dt_s, "tip", "fingertip circle r = 3 cm, 1 s")
+    if name == "keystroke":
+        if model is None:
+            from mjx_finger.model import load_model
+
+            model = load_model(timestep_s=dt_s, piano_key=True)
+        return keystroke_task(dt_s, model)
     if name == "custom":
         if reference is None:
             raise TaskError("task 'custom' needs --reference FILE (CSV/NPZ with time,x,z or time,mcp,pip,dip)")
         target = load_custom_target(reference, dt_s)
         return Task(name, target, dt_s, "tip" if target.q_rad is None else "tip+0.01*joint_angles",
                     f"custom reference {reference}")
-    raise TaskError(f"unknown task {name!r}; choose one of {', '.join(TASKS)} (keystroke comes with the piano key)")
+    raise TaskError(f"unknown task {name!r}; choose one of {', '.join(TASKS)} ")

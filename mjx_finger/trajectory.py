@@ -30,6 +30,8 @@ class Trajectory:
       joints_xz_m: ``[T, 4, 2]`` MCP, PIP, DIP and fingertip positions (m).
       tendon_length_m: ``[T, 4]`` tendon lengths FS, IO, FP, ED (m).
       tendon_force_n: ``[T, 4]`` tendon tensions applied by the actuators (N, >= 0).
+      key_depth_m: ``[T]`` how far the piano key is pressed down (m, >= 0 pressed),
+        or None when the model has no key.
     """
 
     time_s: jax.Array
@@ -41,6 +43,7 @@ class Trajectory:
     joints_xz_m: jax.Array
     tendon_length_m: jax.Array
     tendon_force_n: jax.Array
+    key_depth_m: jax.Array | None = None
 
     def to_numpy(self) -> "Trajectory":
         """A copy with every field as a numpy array (for plotting and saving)."""
@@ -52,9 +55,9 @@ class Trajectory:
 
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
-                np.savez(f, **{k: np.asarray(v) for k, v in dataclasses.asdict(self).items()})
+                np.savez(f, **{k: np.asarray(v) for k, v in dataclasses.asdict(self).items() if v is not None})
 
     @classmethod
     def load_npz(cls, path) -> "Trajectory":
         with np.load(path) as data:
-            return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
+            return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})

@@ -161,8 +161,9 @@ def small_reference(tmp_path_factory):
 def _config(out, reference, **kw):
     from train.loop import TrainConfig
 
-    return TrainConfig(task="custom", out=str(out), reference=str(reference), steps=4, video=False,
-                       cache_dir="", checkpoint_every=2, tol=0.0, **kw)
+    options = dict(steps=4, video=False, cache_dir="", checkpoint_every=2, tol=0.0)
+    options.update(kw)
+    return TrainConfig(task="custom", out=str(out), reference=str(reference), **options)
 
 
 def test_training_writes_every_result_and_improves(tmp_path, small_reference):
@@ -212,3 +213,33 @@ def test_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
     assert "unknown task 'pinch'" in capsys.readouterr().err
     assert main(["custom", "--out", str(tmp_path), "--reference", str(tmp_path / "missing.csv")]) == 2
     assert "reference file not found" in capsys.readouterr().err
+
+
+def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, small_reference, monkeypatch):
+    import pickle
+
+    import jax.numpy as jnp
+
+    from train import loop
+
+    real = loop.make_update
+
+    def poisoned(setup):
+        update, calls = real(setup), {"n": 0}
+
+        def run(params, opt_state, weight):
+            new_params, new_state, loss, gnorm = update(params, opt_state, weight)
+            calls["n"] += 1
+            return new_params, new_state, (jnp.nan if calls["n"] == 3 else loss), gnorm
+
+        return run
+
+    monkeypatch.setattr(loop, "make_update", poisoned)
+    out = tmp_path / "nan"
+    with pytest.raises(loop.TrainingError, match=r"non-finite loss at step 2 .* step 2\) is in"):
+        loop.train(_config(out, small_reference, checkpoint_every=1), progress=False)
+    with open(out / "checkpoint.pkl", "rb") as f:
+        state = pickle.load(f)
+    assert state["step"] == 2 and len(state["losses"]) == 2
+    assert all(np.isfinite(v).all() for v in state["params"].values())
+    assert not (out / "metrics.json").exists()

@@ -18,20 +18,37 @@ def parse_args(argv=None):
     ap.add_argument("--loss", help="loss spec, e.g. tip, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
     ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn"],
                     help="spline: smooth force profile (ours); ctrnn: the thesis' 4-neuron CTRNN")
-    ap.add_argument("--steps", type=int, default=100, help="maximum optimiser steps (default 100)")
+    ap.add_argument("--steps", type=int, help="maximum optimiser steps (default 100, keystroke 30)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"],
                     help="lbfgs (default; optax L-BFGS + line search) or adam (clipping + cosine schedule)")
+    ap.add_argument("--linesearch", choices=["zoom", "backtracking"],
+                    help="L-BFGS line search (default: zoom)")
+    ap.add_argument("--linesearch-steps", type=int, default=20, help="most trials per line search (default 20)")
     ap.add_argument("--lr", type=float, help="adam's peak learning rate (default 0.1 spline, 0.05 ctrnn)")
-    ap.add_argument("--dt", type=float, default=0.001, dest="dt_s", help="control/simulation step in s (default 0.001)")
-    ap.add_argument("--knots-per-s", type=float, default=40.0, help="spline knots per second (default 40)")
+    ap.add_argument("--dt", type=float, default=None, dest="dt_s",
+                    help="control/simulation step in s (default: 0.001, keystroke 0.002)")
+    ap.add_argument("--knots-per-s", type=float, help="spline knots per second (default 40, keystroke 100)")
     ap.add_argument("--init", default="inverse", choices=["inverse", "constant"],
                     help="spline start: inverse (inverse kinematics + dynamics, default) or constant (2 N)")
     ap.add_argument("--curriculum-stages", type=int, default=1,
                     help="horizon curriculum stages (default 1 = score the whole run from the start)")
     ap.add_argument("--tol", type=float, default=5e-5,
                     help="stop once the loss is <= TOL (loss units; default 5e-5 = 0.05 mm for 'tip'; 0 = never)")
+    ap.add_argument("--stall-rtol", type=float,
+                    help="stop once the loss improved by less than this fraction over 5 steps "
+                         "(default 0 = never, keystroke 1e-3)")
     ap.add_argument("--checkpoint-every", type=int, default=25)
+    key = ap.add_mutually_exclusive_group()
+    key.add_argument("--key", dest="piano_key", action="store_const", const=True,
+                     help="put the piano key in the model (default: only for keystroke)")
+    key.add_argument("--no-key", dest="piano_key", action="store_const", const=False,
+                     help="no piano key (keystroke: the same fingertip path, unloaded)")
+    reflex = ap.add_mutually_exclusive_group()
+    reflex.add_argument("--reflex", dest="reflex", action="store_const", const=True,
+                        help="close the loop with the stretch reflex around the target (default: keystroke only)")
+    reflex.add_argument("--no-reflex", dest="reflex", action="store_const", const=False,
+                        help="open loop: the controller's forces only")
     ap.add_argument("--no-video", action="store_true", help="skip the video")
     ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pkl")
     ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR),
@@ -51,7 +68,9 @@ def main(argv=None) -> int:
                          knots_per_s=args.knots_per_s, reference=args.reference,
                          curriculum_stages=args.curriculum_stages, init=args.init, tol=args.tol,
                          checkpoint_every=args.checkpoint_every, video=not args.no_video,
-                         cache_dir=args.cache_dir)
+                         cache_dir=args.cache_dir, piano_key=args.piano_key,
+                         reflex=args.reflex, linesearch=args.linesearch,
+                         linesearch_steps=args.linesearch_steps, stall_rtol=args.stall_rtol)
     try:
         metrics = train(config, resume=args.resume, progress=not args.quiet)
     except (TaskError, ModelError, TrainingError, ValueError) as err:
@@ -59,7 +78,8 @@ def main(argv=None) -> int:
         return 2
     if "interrupted_at_step" in metrics:
         return 130
-    keys = ("fingertip_rmse_m", "angle_rmse_rad", "wall_s", "compile_s", "s_per_step")
+    keys = ("fingertip_rmse_m", "angle_rmse_rad", "key_depth_max_m", "time_to_full_press_s", "peak_key_force_n",
+            "fs_share_pressed", "fs_share_not_pressed", "wall_s", "compile_s", "s_per_step")
     print(" ".join(f"{k}={metrics[k]:.4g}" for k in keys if metrics.get(k) is not None))
     print(f"results in {args.out}: metrics.json, params.npz, {', '.join(metrics['files'])}")
     return 0

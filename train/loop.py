@@ -19,8 +19,9 @@ from mjx_finger.controllers import make_controller
 from mjx_finger.io_utils import atomic_path, write_json
 from mjx_finger.losses import angle_rmse_rad, fingertip_rmse_m, parse_loss
 from mjx_finger.model import load_model
+from mjx_finger.reflex import KD_NS_M, KP_N_M, reflex_for
 from mjx_finger.sim import rollout, rollout_c, to_mjx
-from mjx_finger.tasks import make_task
+from mjx_finger.tasks import default_dt_s, make_task, uses_piano_key
 
 DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"
 
@@ -38,15 +39,22 @@ class TrainConfig:
       out: run folder (created).
       controller: spline (ours) | ctrnn (the thesis').
       loss: loss spec (see ``mjx_finger.losses.parse_loss``); default: the task's.
-      steps: optimiser steps.
+      steps: optimiser steps; None: the task's default (100, keystroke 30).
       seed: PRNG seed.
       optimizer: lbfgs (optax L-BFGS with a zoom line search; default: these are
         smooth, deterministic least-squares problems, where it needs ~10x fewer
         steps than Adam) | adam (gradient clipping, warm-up + cosine schedule).
+      linesearch: lbfgs' line search: "zoom" (strong Wolfe conditions, optax's
+        default) or "backtracking" (Armijo only: each trial is one forward rollout,
+        no gradient, and a rough contact landscape rarely satisfies the curvature
+        condition anyway); None: the task's default (zoom).
+      linesearch_steps: most trial steps per line search.
       lr: peak learning rate for adam (warm-up then cosine decay to lr/20).
       clip_norm: global gradient-norm clip (adam).
-      dt_s: control and simulation step (s).
-      knots_per_s: spline knots per second (spline controller).
+      dt_s: control and simulation step (s); None: the task's default
+        (``mjx_finger.tasks.default_dt_s``: 1 ms, 2 ms for keystroke).
+      knots_per_s: spline knots per second (spline controller); None: the task's
+        default (40, keystroke 100: its press and release take 0.2-0.3 s).
       init: spline start: "inverse" (default: inverse kinematics/dynamics give the
         forces for the target, see ``mjx_finger.inverse``; gradients then polish
         them) or "constant" (every tendon at 2 N).  The CTRNN always starts from
@@ -59,43 +67,72 @@ class TrainConfig:
         minima; 1 disables it.
       tol: stop early once the loss is <= tol (loss units; 0 disables).  The
         default 5e-5 is 0.05 mm for the fingertip loss, 40x below the 2 mm target.
+      stall_rtol: stop early once the best loss improved by less than this fraction
+        over the last 5 steps (0 disables); None: the task's default (0, keystroke
+        1e-3: its loss is mostly the effort term, which L-BFGS lowers by per mille).
       checkpoint_every: steps between checkpoints.
       video: render a video at the end (needs an OpenGL backend).
       cache_dir: JAX persistent compilation cache ("" to disable).
+      piano_key: put the piano key in the model (None: the task's default, i.e.
+        only for keystroke; False with keystroke trains the same fingertip path
+        without the key, the unloaded comparison).
+      reflex: close the loop with the stretch reflex (``mjx_finger.reflex``) around
+        the target's joint angles; the controller then gives the feedforward.
+        None: the task's default (on for keystroke, whose 2 s of frictional
+        contact is too rough a landscape for open-loop gradients).
+      reflex_kp_n_m, reflex_kd_ns_m: the reflex's stiffness (N/m) and damping (N s/m).
+      surgery: tendon modifications applied to the model (``mjx_finger.surgery``), a
+        tuple of JSON-style dicts such as ``{"op": "cut", "tendon": "FS"}``.
     """
 
     task: str
     out: str
     controller: str = "spline"
     loss: str | None = None
-    steps: int = 100
+    steps: int | None = None
     seed: int = 0
     optimizer: str = "lbfgs"
+    linesearch: str | None = None
+    linesearch_steps: int = 20
     lr: float | None = None
     clip_norm: float = 1.0
-    dt_s: float = 0.001
-    knots_per_s: float = 40.0
+    dt_s: float | None = None
+    knots_per_s: float | None = None
     init: str = "inverse"
     reference: str | None = None
     curriculum_stages: int = 1
     tol: float = 5e-5
+    stall_rtol: float | None = None
     checkpoint_every: int = 25
     video: bool = True
     cache_dir: str = str(DEFAULT_CACHE_DIR)
+    piano_key: bool | None = None
+    reflex: bool | None = None
+    reflex_kp_n_m: float = KP_N_M
+    reflex_kd_ns_m: float = KD_NS_M
+    surgery: tuple = ()
 
     def validate(self) -> None:
-        if self.steps < 1:
+        if self.steps is not None and self.steps < 1:
             raise ValueError(f"--steps must be >= 1, got {self.steps}")
-        if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
+        if self.dt_s is not None and not (self.dt_s > 0 and math.isfinite(self.dt_s)):
             raise ValueError(f"--dt must be > 0 s, got {self.dt_s}")
         if self.lr is not None and not self.lr > 0:
             raise ValueError(f"--lr must be > 0, got {self.lr}")
         if self.optimizer not in ("lbfgs", "adam"):
             raise ValueError(f"unknown optimizer {self.optimizer!r}; choose lbfgs or adam")
+        if self.linesearch not in (None, "zoom", "backtracking"):
+            raise ValueError(f"unknown linesearch {self.linesearch!r}; choose zoom or backtracking")
+        if self.linesearch_steps < 1:
+            raise ValueError(f"--linesearch-steps must be >= 1, got {self.linesearch_steps}")
         if self.init not in ("inverse", "constant"):
             raise ValueError(f"unknown init {self.init!r}; choose inverse or constant")
-        if not 1 <= self.curriculum_stages <= self.steps:
+        if not 1 <= self.curriculum_stages <= (self.steps or 10**9):
             raise ValueError(f"--curriculum-stages must be in 1..steps, got {self.curriculum_stages}")
+        if not (self.reflex_kp_n_m >= 0 and self.reflex_kd_ns_m >= 0):
+            raise ValueError(f"reflex gains must be >= 0, got kp {self.reflex_kp_n_m}, kd {self.reflex_kd_ns_m}")
+        if self.stall_rtol is not None and not self.stall_rtol >= 0:
+            raise ValueError(f"--stall-rtol must be >= 0, got {self.stall_rtol}")
         if self.checkpoint_every < 1:
             raise ValueError(f"--checkpoint-every must be >= 1, got {self.checkpoint_every}")
 
@@ -124,42 +161,74 @@ class Setup:
     metric: object
     loss_fn: object
     optimizer: object
+    reflex: object = None
 
 
 def build(config: TrainConfig) -> Setup:
+    """Everything a run needs; ``Setup.config`` is ``config`` with the task's defaults
+    filled in (every ``None`` option resolved), as written to ``config.json``."""
     config.validate()
-    m = load_model(timestep_s=config.dt_s)
-    task = make_task(config.task, dt_s=config.dt_s, reference=config.reference, model=m)
+    dt_s = config.dt_s if config.dt_s is not None else default_dt_s(config.task)
+    piano_key = uses_piano_key(config.task, config.piano_key)
+    m = load_model(timestep_s=dt_s, piano_key=piano_key, surgery=config.surgery)
+    # the movement to make is the intact finger's, whatever the surgery did to the model
+    intact = load_model(timestep_s=dt_s, piano_key=piano_key) if config.surgery else m
+    task = make_task(config.task, dt_s=dt_s, reference=config.reference, model=intact)
+    config = dataclasses.replace(
+        config, dt_s=dt_s, piano_key=piano_key,
+        steps=config.steps if config.steps is not None else task.default_steps,
+        knots_per_s=config.knots_per_s if config.knots_per_s is not None else task.knots_per_s,
+        linesearch=config.linesearch or task.linesearch,
+        reflex=config.reflex if config.reflex is not None else task.uses_reflex,
+        stall_rtol=config.stall_rtol if config.stall_rtol is not None else task.stall_rtol)
+    config.validate()
     mx = to_mjx(m)
     options = {"knots_per_s": config.knots_per_s} if config.controller == "spline" else {}
-    controller = make_controller(config.controller, task.n_steps, config.dt_s, **options)
+    controller = make_controller(config.controller, task.n_steps, dt_s, **options)
     loss_spec = config.loss or task.default_loss
     metric = parse_loss(loss_spec)
     target = task.target
-    metric(_dummy_traj(target), target)  # fail early on a loss the task cannot support
+    metric(_dummy_traj(target, with_key=piano_key), target)  # fail early on a loss the task cannot support
+
+    qpos0 = task.qpos0
+    reflex = None
+    if config.reflex:
+        if target.q_rad is None:
+            from mjx_finger.inverse import inverse_kinematics
+
+            q_plan = inverse_kinematics(np.asarray(target.tip_xz_m), m=m)
+        else:
+            q_plan = np.asarray(target.q_rad)
+        reflex = reflex_for(m, q_plan, config.reflex_kp_n_m, config.reflex_kd_ns_m)
 
     def loss_fn(params, weight=None):
-        return metric(rollout(mx, controller.forces(params)), target.replace(weight=weight))
+        tr = rollout(mx, controller.forces(params), qpos0=qpos0, reflex=reflex)
+        return metric(tr, target.replace(weight=weight))
 
     if config.optimizer == "lbfgs":
-        optimizer = optax.lbfgs(memory_size=20)
+        if config.linesearch == "zoom":
+            linesearch = optax.scale_by_zoom_linesearch(max_linesearch_steps=config.linesearch_steps)
+        else:
+            linesearch = optax.scale_by_backtracking_linesearch(
+                max_backtracking_steps=config.linesearch_steps, store_grad=True)
+        optimizer = optax.lbfgs(memory_size=20, linesearch=linesearch)
     else:
         lr = config.lr or DEFAULT_LR[config.controller]
         schedule = optax.warmup_cosine_decay_schedule(
             init_value=lr / 10, peak_value=lr, warmup_steps=min(10, config.steps),
             decay_steps=max(config.steps, 11), end_value=lr / 20)
         optimizer = optax.chain(optax.clip_by_global_norm(config.clip_norm), optax.adam(schedule))
-    return Setup(config, task, m, mx, controller, loss_spec, metric, loss_fn, optimizer)
+    return Setup(config, task, m, mx, controller, loss_spec, metric, loss_fn, optimizer, reflex)
 
 
-def _dummy_traj(target):
+def _dummy_traj(target, with_key: bool = False):
     from mjx_finger.trajectory import Trajectory
 
     T = np.shape(target.tip_xz_m)[0]
     z = np.zeros((T, 3))
     return Trajectory(time_s=np.zeros(T), qpos=z, qvel=z, q_rad=z, qdot_rad_s=z, tip_xz_m=np.zeros((T, 2)),
                       joints_xz_m=np.zeros((T, 4, 2)), tendon_length_m=np.zeros((T, 4)),
-                      tendon_force_n=np.zeros((T, 4)))
+                      tendon_force_n=np.zeros((T, 4)), key_depth_m=np.zeros(T) if with_key else None)
 
 
 def make_update(setup: Setup):
@@ -191,9 +260,12 @@ def initial_params(setup: Setup):
     """The controller's start: the inverse-dynamics fit for the spline (``init="inverse"``)."""
     config = setup.config
     if config.controller == "spline" and config.init == "inverse":
-        from mjx_finger.inverse import initial_forces
+        if setup.task.initial_forces is not None:
+            forces = setup.task.initial_forces(setup.model, setup.task.target)
+        else:
+            from mjx_finger.inverse import initial_forces
 
-        forces, _ = initial_forces(setup.model, setup.task.target)
+            forces, _ = initial_forces(setup.model, setup.task.target)
         return setup.controller.fit(forces)
     return setup.controller.init(jax.random.PRNGKey(config.seed))
 
@@ -241,13 +313,25 @@ class _StopRequest:
             signal.signal(s, h)
 
 
-RESUMABLE_CHANGES = ("steps", "video", "cache_dir", "checkpoint_every", "tol")
+RESUMABLE_CHANGES = ("steps", "video", "cache_dir", "checkpoint_every", "tol", "stall_rtol")
 """Config fields that may differ between a checkpoint and the run that resumes it."""
 
 
 def _same_run(a: dict, b: dict) -> bool:
     strip = lambda d: {k: v for k, v in d.items() if k not in RESUMABLE_CHANGES}  # noqa: E731
     return strip(a) == strip(b)
+
+
+STALL_WINDOW = 5
+"""Steps over which ``stall_rtol`` measures the relative improvement."""
+
+
+def _stalled(losses: list[float], rtol: float) -> bool:
+    """Whether the loss improved by less than ``rtol`` (relative) over the last ``STALL_WINDOW`` steps."""
+    if rtol <= 0 or len(losses) <= STALL_WINDOW:
+        return False
+    before, now = min(losses[:-STALL_WINDOW]), min(losses[-STALL_WINDOW:])
+    return now > before * (1 - rtol)
 
 
 def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
@@ -258,6 +342,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     out = pathlib.Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     setup = build(config)
+    config = setup.config  # the task's defaults filled in
     update = make_update(setup)
 
     if resume:
@@ -321,7 +406,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
             bar.update(1)
             if (step + 1) % config.checkpoint_every == 0:
                 checkpoint(step + 1)
-            if loss <= config.tol and stage == config.curriculum_stages - 1:
+            last_stage = stage == config.curriculum_stages - 1
+            if last_stage and (loss <= config.tol or _stalled(losses, config.stall_rtol)):
                 checkpoint(step + 1)
                 break
             if stop.signal is not None:
@@ -344,14 +430,15 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
 
 
 def score(setup: Setup, params):
-    """``(loss, trajectory, forces)`` for ``params``, simulated with C MuJoCo.
+    """``(loss, trajectory, forces)`` for ``params``, simulated with C MuJoCo; ``forces``
+    are the applied tensions ``[T, 4]`` (N: the feedforward plus the reflex, if any).
 
     C MuJoCo and the MJX rollout agree to ~1e-15 rad (tests/test_sim.py); using C
     here avoids compiling a second MJX function just for the final evaluation.
     """
     forces = np.asarray(jax.jit(setup.controller.forces)(params))
-    tr = rollout_c(setup.model, np.clip(forces, 0.0, None))
-    return float(setup.metric(tr, setup.task.target)), tr, forces
+    tr = rollout_c(setup.model, np.clip(forces, 0.0, None), qpos0=setup.task.qpos0, reflex=setup.reflex)
+    return float(setup.metric(tr, setup.task.target)), tr, np.asarray(tr.tendon_force_n)
 
 
 def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, init_rmse=None) -> dict:
@@ -377,7 +464,14 @@ def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, i
         "max_force_n": float(jnp.max(forces)),
         "backend": jax.default_backend(),
         "device": str(jax.devices()[0].device_kind),
+        "piano_key": tr.key_depth_m is not None,
+        "reflex": None if setup.reflex is None else {"kp_n_m": setup.config.reflex_kp_n_m,
+                                                       "kd_ns_m": setup.config.reflex_kd_ns_m},
     }
+    if setup.task.key_stroke_m is not None:
+        from mjx_finger.piano import keystroke_metrics
+
+        metrics.update(keystroke_metrics(setup.model, tr, forces, target, setup.task.key_stroke_m))
     with atomic_path(out / "params.npz") as tmp:
         flat = {"/".join(str(k.key) for k in path): np.asarray(v)
                 for path, v in jax.tree_util.tree_flatten_with_path(params)[0]}
@@ -393,16 +487,9 @@ def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, i
 
 def write_figures(setup: Setup, tr, losses, out: pathlib.Path) -> list[str]:
     """loss.png, forces.png, trajectory.png, angles.png and video.mp4 (when rendering works)."""
-    from mjx_finger.trajectory import Trajectory
-
     files = []
     target = setup.task.target
-    ref = None
-    if target.q_rad is not None:
-        forces = target.forces_n if target.forces_n is not None else np.full((len(target.time_s), 4), np.nan)
-        ref = Trajectory(time_s=target.time_s, qpos=target.q_rad, qvel=target.qdot_rad_s, q_rad=target.q_rad,
-                         qdot_rad_s=target.qdot_rad_s, tip_xz_m=target.tip_xz_m, joints_xz_m=target.joints_xz_m,
-                         tendon_length_m=np.full((len(target.time_s), 4), np.nan), tendon_force_n=forces)
+    ref = target.to_trajectory() if target.q_rad is not None else None
     try:
         from mjx_finger import plots
     except ImportError:  # plotting is optional for the loop
@@ -415,6 +502,9 @@ def write_figures(setup: Setup, tr, losses, out: pathlib.Path) -> list[str]:
     if ref is not None:
         plots.plot_joint_angles(trn, out / "angles.png", reference=ref)
         files.append("angles.png")
+    if setup.task.key_stroke_m is not None:
+        plots.plot_keystroke(trn, out / "keystroke.png", target=target, stroke_m=setup.task.key_stroke_m)
+        files.append("keystroke.png")
     if setup.config.video:
         try:
             from mjx_finger import render

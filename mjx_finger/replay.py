@@ -1,0 +1,175 @@
+"""Replay a physical-finger recording: drive the model with the measured forces.
+
+``python -m mjx_finger.replay DATA_FOLDER [--model MJCF | --params FILE] [--json] [--out DIR]``
+
+Prints the fingertip RMSE (the data README's definition, m) and the mean
+Euclidean error against the measured path; ``--json`` prints an object with
+``rmse_m``, ``mean_error_m`` and more; ``--out DIR`` writes ``tip_path.png``
+(simulated vs measured fingertip), ``video.mp4`` (the finger with the measured
+path as a ghost trace), ``trajectory.npz`` and ``replay.json``.  Without
+``--model``/``--params`` the identified model the repo ships
+(``models/finger_identified.xml``) is used; ``--model models/finger.xml`` is the
+MJCF with the thesis' parameters.
+
+Alignment (:func:`drive`): the thesis' index alignment (``dt = 5 s / (N + 1)``,
+rest state at ``t = 0``, data row ``j`` at ``(j + 1) dt``), simulated with
+``n_sub`` MuJoCo steps per data row (the identified MJCF's ``replay_n_sub``, 3,
+i.e. 8-10 ms steps; otherwise 10: 2.4-3.1 ms).  A model that
+carries the numerics ``force_interp_linear`` / ``force_delay_s`` (the identified
+MJCF) gets the measured forces interpolated linearly in time and delayed; any
+other MJCF gets the thesis' zero-order hold with its zero-force first step.  A
+keyframe ``start`` (identified MJCF) sets the initial pose; otherwise straight.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import pathlib
+import sys
+
+import mujoco
+import numpy as np
+
+from mjx_finger import data as D
+
+DEFAULT_N_SUB = 10
+
+
+def _numeric(m: mujoco.MjModel, name: str, default: float) -> float:
+    i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+    if i < 0:
+        return default
+    return float(m.numeric_data[m.numeric_adr[i]])
+
+
+def start_state(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(qpos0, qvel0)``: the keyframe ``start`` if the model has one, else ``m.qpos0`` at rest."""
+    k = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "start")
+    if k < 0:
+        return np.array(m.qpos0), np.zeros(m.nv)
+    return np.array(m.key_qpos[k]), np.array(m.key_qvel[k])
+
+
+def model_n_sub(m: mujoco.MjModel) -> int:
+    """Steps per data row: the model's numeric ``replay_n_sub`` (identified MJCF) or 10."""
+    return int(round(_numeric(m, "replay_n_sub", DEFAULT_N_SUB)))
+
+
+def drive(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None):
+    """``(model at step dt/n_sub, forces [T, 4], qpos0, qvel0)`` to replay ``rec`` on ``m``.
+
+    ``n_sub`` (MuJoCo steps per data row) defaults to :func:`model_n_sub`."""
+    from mjx_finger.sysid import substep_forces
+
+    n_sub = model_n_sub(m) if n_sub is None else n_sub
+    if n_sub < 1:
+        raise ValueError(f"n_sub must be >= 1, got {n_sub}")
+    mm = copy.copy(m)
+    mm.opt.timestep = rec.dt_s / n_sub
+    linear = _numeric(m, "force_interp_linear", 0.0) == 1.0
+    delay = _numeric(m, "force_delay_s", 0.0)
+    n_steps = (rec.n + 1) * n_sub
+    f = np.asarray(substep_forces(rec.forces_n, rec.dt_s, n_sub, n_steps, linear=linear, delay_s=delay))
+    qpos0, qvel0 = start_state(m)
+    return mm, f, qpos0, qvel0
+
+
+def replay(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None) -> dict:
+    """Replay with C MuJoCo; ``{"traj": full-rate Trajectory, "tip_xz_m": [N, 2] at the data rows,
+    "errors": {rmse_m, mean_error_m, max_error_m}, "model": the model at the replay step}``."""
+    from mjx_finger.sim import rollout_c
+
+    n_sub = model_n_sub(m) if n_sub is None else n_sub
+    mm, f, qpos0, qvel0 = drive(m, rec, n_sub)
+    tr = rollout_c(mm, f, qpos0, qvel0)
+    tip = np.asarray(tr.tip_xz_m)[n_sub::n_sub][: rec.n]
+    return {"traj": tr, "tip_xz_m": tip, "errors": D.tip_errors(tip, rec.tip_xz_m), "model": mm}
+
+
+def _write_outputs(out: pathlib.Path, res: dict, rec: D.Recording, label: str, video: bool) -> dict:
+    from mjx_finger.losses import Target
+    from mjx_finger.plots import plot_trajectory
+
+    out.mkdir(parents=True, exist_ok=True)
+    tr = res["traj"]
+    files = {}
+    ref = Target(time_s=rec.time_s, tip_xz_m=rec.tip_xz_m)
+    e = res["errors"]
+    files["plot"] = str(plot_trajectory(
+        tr, out / "tip_path.png", reference=ref,
+        title=f"{rec.name}: {label}\nRMSE {e['rmse_m'] * 1000:.1f} mm, mean error {e['mean_error_m'] * 1000:.1f} mm "
+              f"(dashed: measured)"))
+    tr.save_npz(out / "trajectory.npz")
+    files["trajectory"] = str(out / "trajectory.npz")
+    if video:
+        from mjx_finger.render import RenderError, render_video
+
+        try:
+            render_video(res["model"], tr, out / "video.mp4", reference=ref, width=480, height=360, fps=30)
+            files["video"] = str(out / "video.mp4")
+        except RenderError as err:
+            print(f"warning: no video ({err})", file=sys.stderr)
+            files["video"] = None
+    return files
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mjx_finger.replay",
+                                 description="Drive the model with a recording's measured forces; "
+                                             "fingertip RMSE and mean error vs the measured path.")
+    ap.add_argument("data", help="a recording folder <name>/ with <name>_ED/_FP/_IO/_xz.csv")
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--model", help="an MJCF (models/finger.xml = the thesis' parameters)")
+    g.add_argument("--params", help="an identified-parameter JSON (e.g. models/identified_params.json)")
+    ap.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    ap.add_argument("--out", help="write tip_path.png, video.mp4, trajectory.npz, replay.json here")
+    ap.add_argument("--no-video", action="store_true", help="with --out: skip the video")
+    ap.add_argument("--n-sub", type=int, default=None,
+                    help="MuJoCo steps per data row (default: the model's replay_n_sub, else 10)")
+    args = ap.parse_args(argv)
+    if args.n_sub is not None and args.n_sub < 1:
+        ap.error("--n-sub must be >= 1")
+
+    from mjx_finger.model import MODELS_DIR, ModelError, load_model
+    from mjx_finger.sim import SimulationError
+    from mjx_finger.sysid import SysidError, load_identified_model
+
+    try:
+        rec = D.load_recording(args.data)
+        if args.params:
+            m, label = load_identified_model(args.params), f"params {args.params}"
+        elif args.model:
+            m, label = load_model(args.model), f"model {args.model}"
+        else:
+            default = MODELS_DIR / "finger_identified.xml"
+            m, label = load_model(default), f"model {default.relative_to(MODELS_DIR.parent)} (identified)"
+        n_sub = model_n_sub(m) if args.n_sub is None else args.n_sub
+        res = replay(m, rec, n_sub)
+    except (D.DataError, ModelError, SysidError, SimulationError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    e = res["errors"]
+    result = {"recording": rec.name, "folder": str(rec.folder), "model": label, "rows": rec.n,
+              "dt_s": rec.dt_s, "n_sub": n_sub, "timestep_s": rec.dt_s / n_sub,
+              "alignment": "index (thesis): dt = 5 s/(N+1), row j at (j+1) dt",
+              "clipped_forces": rec.n_clipped, **e}
+    if args.out:
+        from mjx_finger.io_utils import write_json
+
+        out = pathlib.Path(args.out)
+        result["files"] = _write_outputs(out, res, rec, label, video=not args.no_video)
+        write_json(out / "replay.json", result)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"{rec.name} ({rec.n} rows) on {label}: fingertip RMSE {e['rmse_m']:.4f} m, "
+              f"mean error {e['mean_error_m']:.4f} m, max {e['max_error_m']:.4f} m")
+        if args.out:
+            print(f"wrote {', '.join(v for v in result['files'].values() if v)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
