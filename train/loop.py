@@ -207,7 +207,8 @@ def build(config: TrainConfig) -> Setup:
 
     if config.optimizer == "lbfgs":
         if config.linesearch == "zoom":
-            linesearch = optax.scale_by_zoom_linesearch(max_linesearch_steps=config.linesearch_steps)
+            linesearch = optax.scale_by_zoom_linesearch(max_linesearch_steps=config.linesearch_steps,
+                                                        initial_guess_strategy="one")  # optax.lbfgs's own default
         else:
             linesearch = optax.scale_by_backtracking_linesearch(
                 max_backtracking_steps=config.linesearch_steps, store_grad=True)
