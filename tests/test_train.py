@@ -236,8 +236,8 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
 
     monkeypatch.setattr(loop, "make_update", poisoned)
     out = tmp_path / "nan"
-    with pytest.raises(loop.TrainingError, match=r"non-finite loss at step 2 .* step 2\) is in"):
-        loop.train(_config(out, small_reference, checkpoint_every=1), progress=False)
+    with pytest.raises(loop.TrainingError, match=r"non-finite loss at step 2 .*\(step 2\) is in"):
+        loop.train(_config(out, small_reference, checkpoint_every=1, optimizer="adam"), progress=False)
     with open(out / "checkpoint.pkl", "rb") as f:
         state = pickle.load(f)
     assert state["step"] == 2 and len(state["losses"]) == 2
