@@ -29,6 +29,7 @@ import numpy as np
 from mjx_finger import constants as C
 from mjx_finger.losses import Target
 from mjx_finger.model import KEY_LENGTH_M, KEY_STROKE_M
+from mjx_finger.sim import has_piano_key
 
 HOVER_M = 0.010
 """Height of the fingertip above the key top before and after the press (m)."""
@@ -70,8 +71,21 @@ def _default_model() -> mujoco.MjModel:
     return load_model()
 
 
+def _finger_torques(m: mujoco.MjModel, q_rad) -> np.ndarray:
+    """``inverse.inverse_dynamics_torques`` of the finger alone (contacts off: the key's
+    push is added separately, from the planned depth)."""
+    from mjx_finger import inverse
+
+    flags = m.opt.disableflags
+    m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+    try:
+        return inverse.inverse_dynamics_torques(m, q_rad)
+    finally:
+        m.opt.disableflags = flags
+
+
 def _full_press_force_n(m: mujoco.MjModel, stroke_m: float) -> float:
-    if "key" in {m.joint(i).name for i in range(m.njnt)}:
+    if has_piano_key(m):
         return float(m.jnt_stiffness[m.joint("key").id] * stroke_m)
     return C.KEY_FULL_PRESS_FORCE_N
 
@@ -101,12 +115,7 @@ def static_tendon_forces(m: mujoco.MjModel, q_rad, push_up_n: float = 0.0) -> np
     gravity and an upward push ``push_up_n`` (N) on the fingertip."""
     from mjx_finger import inverse
 
-    flags = m.opt.disableflags
-    m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
-    try:
-        tau = inverse.inverse_dynamics_torques(m, np.tile(q_rad, (3, 1)))[0]
-    finally:
-        m.opt.disableflags = flags
+    tau = _finger_torques(m, np.tile(q_rad, (3, 1)))[0]
     tau = tau - inverse._tip_jacobian(np.asarray(q_rad), inverse.model_lengths_m(m))[1] * push_up_n
     return inverse.tendon_forces_for_torques(m, np.asarray(q_rad)[None], tau[None])[0]
 
@@ -223,14 +232,8 @@ def initial_forces(m: mujoco.MjModel, target: Target, key_stiffness_n_m: float |
 
     q = np.asarray(target.q_rad) if target.q_rad is not None else inverse.inverse_kinematics(
         np.asarray(target.tip_xz_m), m=m)
-    flags = m.opt.disableflags
-    m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
-    try:
-        tau = inverse.inverse_dynamics_torques(m, q)
-    finally:
-        m.opt.disableflags = flags
-    has_key = "key" in {m.joint(i).name for i in range(m.njnt)}
-    if has_key and target.key_depth_m is not None:
+    tau = _finger_torques(m, q)
+    if has_piano_key(m) and target.key_depth_m is not None:
         jid = m.joint("key").id
         k = key_stiffness_n_m if key_stiffness_n_m is not None else float(m.jnt_stiffness[jid])
         c = key_damping_ns_m if key_damping_ns_m is not None else float(m.dof_damping[m.joint("key").dofadr[0]])

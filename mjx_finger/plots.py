@@ -83,19 +83,23 @@ def plot_loss(losses, path, *, title: str = "training loss", log: bool | None = 
     return _save(fig, path)
 
 
+def _series(ax, traj: Trajectory, other: Trajectory | None, values, names, colors, other_label: str) -> None:
+    """One solid line per name of ``values(traj) [T, n]``; ``other``'s dashed in the same colours."""
+    for i, name in enumerate(names):
+        ax.plot(traj.time_s, values(traj)[:, i], color=colors[name], lw=1.6, label=name)
+        if other is not None:
+            ax.plot(other.time_s, values(other)[:, i], color=colors[name], lw=1.2, ls="--", alpha=0.8)
+    if other is not None:
+        ax.plot([], [], color="grey", ls="--", label=other_label)
+
+
 def plot_forces(traj: Trajectory, path, reference: Trajectory | None = None, *,
                 title: str = "tendon forces") -> pathlib.Path:
     """The four tendon tensions (N) against time (s); the reference's dashed, if given."""
     traj, reference = _np(traj), _np(reference)
     fig = _figure()
     ax = fig.add_subplot()
-    for i, name in enumerate(C.TENDONS):
-        ax.plot(traj.time_s, traj.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.6, label=name)
-        if reference is not None:
-            ax.plot(reference.time_s, reference.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.2,
-                    ls="--", alpha=0.8)
-    if reference is not None:
-        ax.plot([], [], color="grey", ls="--", label="reference")
+    _series(ax, traj, reference, lambda t: t.tendon_force_n, C.TENDONS, TENDON_COLORS, "reference")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("tension (N)")
     ax.set_ylim(bottom=0)
@@ -112,13 +116,7 @@ def plot_joint_angles(traj: Trajectory, path, reference: Trajectory | None = Non
     traj, reference = _np(traj), _np(reference)
     fig = _figure()
     ax = fig.add_subplot()
-    for i, name in enumerate(C.JOINTS):
-        ax.plot(traj.time_s, np.degrees(traj.q_rad[:, i]), color=JOINT_COLORS[name], lw=1.6, label=name)
-        if reference is not None:
-            ax.plot(reference.time_s, np.degrees(reference.q_rad[:, i]), color=JOINT_COLORS[name], lw=1.2,
-                    ls="--", alpha=0.8)
-    if reference is not None:
-        ax.plot([], [], color="grey", ls="--", label="reference")
+    _series(ax, traj, reference, lambda t: np.degrees(t.q_rad), C.JOINTS, JOINT_COLORS, "reference")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("flexion (deg)")
     ax.set_title(title)
@@ -210,13 +208,7 @@ def plot_keystroke(traj: Trajectory, path, *, target=None, stroke_m: float | Non
     top.legend(fontsize="small", loc="lower right")
     top.set_title(title)
     shade = depth if depth is not None else ref_depth
-    for i, name in enumerate(C.TENDONS):
-        bottom.plot(traj.time_s, traj.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.6, label=name)
-        if unloaded is not None:
-            bottom.plot(unloaded.time_s, unloaded.tendon_force_n[:, i], color=TENDON_COLORS[name], lw=1.1,
-                        ls="--", alpha=0.8)
-    if unloaded is not None:
-        bottom.plot([], [], color="grey", ls="--", label="without the key")
+    _series(bottom, traj, unloaded, lambda t: t.tendon_force_n, C.TENDONS, TENDON_COLORS, "without the key")
     if shade is not None:
         for ax in (top, bottom):
             ax.fill_between(traj.time_s[: len(shade)], 0, 1, where=shade[: len(traj.time_s)] > pressed_depth_m,

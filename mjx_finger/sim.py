@@ -244,9 +244,10 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
         time_s=np.arange(len(f)) * m.opt.timestep, qpos=qpos, qvel=qvel,
         q_rad=qpos[:, qadr], qdot_rad_s=qvel[:, vadr], tip_xz_m=xz[:, -1], joints_xz_m=xz,
         tendon_length_m=np.array(out["len"]), tendon_force_n=np.array(out["force"]),
-        key_depth_m=-qpos[:, m.joint(KEY_JOINT).qposadr[0]] if KEY_JOINT in _joint_names(m) else None,
+        key_depth_m=-qpos[:, m.joint(KEY_JOINT).qposadr[0]] if has_piano_key(m) else None,
     )
 
 
-def _joint_names(m: mujoco.MjModel) -> set[str]:
-    return {m.joint(i).name for i in range(m.njnt)}
+def has_piano_key(m: mujoco.MjModel) -> bool:
+    """Whether ``m`` has the piano key's joint (``load_model(piano_key=True)``)."""
+    return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, KEY_JOINT) >= 0

@@ -220,7 +220,9 @@ def keystroke_task(dt_s: float, model) -> Task:
     key's depth and the fingertip, without one only the fingertip (the unloaded keystroke)."""
     from mjx_finger import piano
 
-    has_key = "key" in {model.joint(i).name for i in range(model.njnt)}
+    from mjx_finger.sim import has_piano_key
+
+    has_key = has_piano_key(model)
     stroke = float(-model.jnt_range[model.joint("key").id][0]) if has_key else piano.KEY_STROKE_M
     target = piano.keystroke_target(dt_s, stroke, m=model, with_key=has_key)
     loss = "key_depth+tip+" if has_key else "tip+"
