@@ -59,8 +59,8 @@ T0 = float(os.environ["BENCH_T0"])
 import jax
 import train.loop as L
 _orig = L.make_update
-def _make_update(setup):
-    update = _orig(setup)
+def _make_update(setup, example=None):
+    update = _orig(setup, example)
     calls = []
     def wrapped(*args):
         out = update(*args)

@@ -182,3 +182,49 @@ def test_tiny_study_writes_its_tables(tmp_path):
     assert [r["variant"] for r in rows] == ["intact", "FS cut"] and rows[1]["share_FS"] == "0"
     md = (out / "study.md").read_text()
     assert "| FS cut |" in md and "## Verdicts" in md and "FS cut (0 N)" in md
+
+
+def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch):
+    """SIGTERM in the middle of a batch of variants: the batch's state is saved and the
+    study stops; resume=True continues it to losses bit-identical to an uninterrupted
+    study (grasp at dt 20 ms, 4 Adam steps, so it stays cheap)."""
+    import signal
+
+    import jax
+
+    from train import loop
+    from train import study as S
+
+    study_file = tmp_path / "two.json"
+    study_file.write_text(json.dumps({"name": "two", "variants": [
+        {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.5}]}]}))
+    options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", vmap=False, checkpoint_every=1,
+                   cache_dir=jax.config.jax_compilation_cache_dir or "")
+    whole = S.run_study(S.load_study(study_file), tmp_path / "whole", **options)
+
+    real_save, saves = loop.save_checkpoint, []
+
+    def save_then_signal(out, state, name=loop.CHECKPOINT):
+        real_save(out, state, name)
+        saves.append(state["step"])
+        if len(saves) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)  # a real signal, handled by the trainer's handler
+
+    monkeypatch.setattr(loop, "save_checkpoint", save_then_signal)
+    cut = tmp_path / "cut"
+    with pytest.raises(S.StudyInterrupted, match="interrupted by signal"):
+        S.run_study(S.load_study(study_file), cut, **options)
+    assert saves == [1, 2, 3]  # every step, and once more on the signal
+    (ckpt,) = cut.glob("checkpoint-*.pkl")
+    assert not (cut / "study.json").exists() and not (cut / "intact" / "metrics.json").exists()
+    assert not list(cut.rglob(".*tmp*")), "a temporary file was left behind"
+
+    monkeypatch.setattr(loop, "save_checkpoint", real_save)
+    resumed = S.run_study(S.load_study(study_file), cut, resume=True, **options)
+    assert not ckpt.exists()
+    for a, b in zip(whole["variants"], resumed["variants"]):
+        assert a["final_loss"] == b["final_loss"]
+        la, lb = (json.loads((d / a["slug"] / "losses.json").read_text()) for d in (tmp_path / "whole", cut))
+        assert len(la) == 4 and la == lb
+    # the resumed process reused the stored trace of the batched step
+    assert json.loads((cut / "intact" / "metrics.json").read_text())["trace_cache"] == "loaded"

@@ -159,9 +159,13 @@ def small_reference(tmp_path_factory):
 
 
 def _config(out, reference, **kw):
+    import jax
+
     from train.loop import TrainConfig
 
-    options = dict(steps=4, video=False, cache_dir="", checkpoint_every=2, tol=0.0)
+    # the session's compilation cache: the runs below share one stored trace (train/traced.py)
+    options = dict(steps=4, video=False, cache_dir=jax.config.jax_compilation_cache_dir or "", checkpoint_every=2,
+                   tol=0.0)
     options.update(kw)
     return TrainConfig(task="custom", out=str(out), reference=str(reference), **options)
 
@@ -192,6 +196,8 @@ def test_resume_continues_to_the_same_result(tmp_path, small_reference):
     train(dataclasses.replace(half, steps=2), progress=False)
     resumed = train(half, resume=True, progress=False)
     assert resumed["fingertip_rmse_m"] == full["fingertip_rmse_m"]
+    # the same configuration (L-BFGS: any step count): the stored trace of the first run is reused
+    assert full["trace_cache"] in ("exported", "loaded") and resumed["trace_cache"] == "loaded"
     a = json.loads((tmp_path / "full" / "losses.json").read_text())
     b = json.loads((tmp_path / "half" / "losses.json").read_text())
     assert a == b  # bit-identical losses, same seed and command
@@ -224,8 +230,8 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
 
     real = loop.make_update
 
-    def poisoned(setup):
-        update, calls = real(setup), {"n": 0}
+    def poisoned(setup, example=None):
+        update, calls = real(setup, example), {"n": 0}
 
         def run(params, opt_state, weight):
             new_params, new_state, loss, gnorm = update(params, opt_state, weight)
@@ -237,7 +243,7 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
     monkeypatch.setattr(loop, "make_update", poisoned)
     out = tmp_path / "nan"
     with pytest.raises(loop.TrainingError, match=r"non-finite loss at step 2 .*\(step 2\) is in"):
-        loop.train(_config(out, small_reference, checkpoint_every=1, optimizer="adam"), progress=False)
+        loop.train(_config(out, small_reference, checkpoint_every=1), progress=False)  # the shared trace
     with open(out / "checkpoint.pkl", "rb") as f:
         state = pickle.load(f)
     assert state["step"] == 2 and len(state["losses"]) == 2

@@ -232,11 +232,11 @@ def _dummy_traj(target, with_key: bool = False):
                       tendon_force_n=np.zeros((T, 4)), key_depth_m=np.zeros(T) if with_key else None)
 
 
-def make_update(setup: Setup):
-    """The jitted optimiser step: ``(params, opt_state, weight[T]) -> (params, opt_state, loss, grad_norm)``."""
+def update_fn(setup: Setup):
+    """The optimiser step, not yet jitted: ``(params, opt_state, weight[T]) -> (params,
+    opt_state, loss, grad_norm)``."""
     if setup.config.optimizer == "lbfgs":
 
-        @jax.jit
         def update(params, opt_state, weight):
             value_fn = lambda p: setup.loss_fn(p, weight)  # noqa: E731
             loss, grads = optax.value_and_grad_from_state(value_fn)(params, state=opt_state)
@@ -248,12 +248,52 @@ def make_update(setup: Setup):
 
     value_and_grad = jax.value_and_grad(setup.loss_fn)
 
-    @jax.jit
     def update(params, opt_state, weight):
         loss, grads = value_and_grad(params, weight)
         updates, opt_state = setup.optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss, optax.tree.norm(grads)
 
+    return update
+
+
+TRACE_IRRELEVANT = ("out", "video", "cache_dir", "checkpoint_every", "tol", "stall_rtol")
+"""Config fields that do not change the traced optimiser step."""
+
+
+def trace_description(config: TrainConfig) -> dict:
+    """What the traced step depends on besides the source: the configuration (less
+    :data:`TRACE_IRRELEVANT`) and the digest of the reference file, if any."""
+    import hashlib
+
+    desc = {k: v for k, v in dataclasses.asdict(config).items() if k not in TRACE_IRRELEVANT}
+    if config.optimizer == "lbfgs":
+        desc.pop("steps")  # only Adam's schedule depends on the step count
+    if config.reference:
+        desc["reference_sha256"] = hashlib.sha256(pathlib.Path(config.reference).read_bytes()).hexdigest()
+    return json.loads(json.dumps(desc, default=str))
+
+
+def make_update(setup: Setup, example=None):
+    """The jitted optimiser step (see :func:`update_fn`).
+
+    With ``example = (params, opt_state, weight)`` and a cache folder in the config,
+    the traced step is stored there (``train.traced``): a later process with the same
+    configuration and source skips tracing and, through the compilation cache,
+    compilation.  The status (``loaded``/``exported``/``jit``) is ``update.trace_status``.
+    """
+    from train.traced import cached_jit
+
+    fn = update_fn(setup)
+    if example is None:
+        call, status = jax.jit(fn), "jit"
+    else:
+        call, status = cached_jit(fn, example, name=f"update-{setup.config.task}",
+                                  description=trace_description(setup.config), cache_dir=setup.config.cache_dir)
+
+    def update(params, opt_state, weight):
+        return call(params, opt_state, weight)
+
+    update.trace_status = status
     return update
 
 
@@ -279,14 +319,16 @@ def _strong(tree):
 CHECKPOINT = "checkpoint.pkl"
 
 
-def save_checkpoint(out: pathlib.Path, state: dict) -> None:
-    with atomic_path(out / CHECKPOINT) as tmp:
+def save_checkpoint(out: pathlib.Path, state: dict, name: str = CHECKPOINT) -> None:
+    """Pickle ``state`` (arrays as numpy) to ``out/name``, atomically."""
+    with atomic_path(out / name) as tmp:
         with open(tmp, "wb") as f:
-            pickle.dump(jax.tree_util.tree_map(np.asarray, state), f)
+            # device arrays become numpy; Python values (the config, losses) stay as they are
+            pickle.dump(jax.tree_util.tree_map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, state), f)
 
 
-def load_checkpoint(out: pathlib.Path) -> dict:
-    path = out / CHECKPOINT
+def load_checkpoint(out: pathlib.Path, name: str = CHECKPOINT) -> dict:
+    path = out / name
     try:
         with open(path, "rb") as f:
             return pickle.load(f)
@@ -296,7 +338,7 @@ def load_checkpoint(out: pathlib.Path) -> dict:
         raise TrainingError(f"--resume: checkpoint {path} is unreadable ({err}); delete it to start over") from None
 
 
-class _StopRequest:
+class StopRequest:
     """Turns SIGINT/SIGTERM into a flag the loop checks between steps."""
 
     def __init__(self):
@@ -344,7 +386,6 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     out.mkdir(parents=True, exist_ok=True)
     setup = build(config)
     config = setup.config  # the task's defaults filled in
-    update = make_update(setup)
 
     if resume:
         state = load_checkpoint(out)
@@ -361,6 +402,17 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         start, losses, wall_before = 0, [], 0.0
         best = (math.inf, params)
 
+    time_s = np.asarray(setup.task.target.time_s)
+
+    def stage_of(step):
+        return min(config.curriculum_stages - 1, step * config.curriculum_stages // config.steps)
+
+    def stage_weight(stage):
+        cut = time_s[-1] * (stage + 1) / config.curriculum_stages
+        return jnp.asarray((time_s <= cut + 1e-9).astype(float))
+
+    update = make_update(setup, (params, opt_state, stage_weight(0)))
+
     def checkpoint(step):
         save_checkpoint(out, {"config": dataclasses.asdict(config), "step": step, "params": params,
                               "opt_state": opt_state, "losses": losses, "best_loss": best[0],
@@ -372,19 +424,11 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     stopped = None
     bar = tqdm(total=config.steps, initial=start, disable=not progress, unit="it", dynamic_ncols=True,
                desc=f"{config.task}/{config.controller}")
-    time_s = np.asarray(setup.task.target.time_s)
 
-    def stage_of(step):
-        return min(config.curriculum_stages - 1, step * config.curriculum_stages // config.steps)
-
-    def stage_weight(stage):
-        cut = time_s[-1] * (stage + 1) / config.curriculum_stages
-        return jnp.asarray((time_s <= cut + 1e-9).astype(float))
-
-    with _StopRequest() as stop:
+    with StopRequest() as stop:
         for step in range(start, config.steps):
             stage = stage_of(step)
-            if step > start and stage != stage_of(step - 1):
+            if step > 0 and stage != stage_of(step - 1):
                 opt_state = setup.optimizer.init(params)  # new objective: restart the optimiser
                 best = (math.inf, params)  # losses of different stages are not comparable
             t0 = time.perf_counter()
@@ -427,7 +471,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     checkpoint(len(losses))
     write_json(out / "config.json", dataclasses.asdict(config))
     wall_s = wall_before + time.perf_counter() - t_start
-    return finish(setup, best[1], losses, wall_s, compile_s or 0.0, out, init_rmse)
+    return finish(setup, best[1], losses, wall_s, compile_s or 0.0, out, init_rmse,
+                  extra={"trace_cache": update.trace_status})
 
 
 def score(setup: Setup, params):
@@ -442,7 +487,8 @@ def score(setup: Setup, params):
     return float(setup.metric(tr, setup.task.target)), tr, np.asarray(tr.tendon_force_n)
 
 
-def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, init_rmse=None) -> dict:
+def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, init_rmse=None,
+           extra: dict | None = None) -> dict:
     """Final rollout with the best parameters; write params, metrics, plots and video."""
     final_loss, tr, forces = score(setup, params)
     target = setup.task.target
@@ -469,6 +515,7 @@ def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, i
         "reflex": None if setup.reflex is None else {"kp_n_m": setup.config.reflex_kp_n_m,
                                                        "kd_ns_m": setup.config.reflex_kd_ns_m},
     }
+    metrics.update(extra or {})
     if setup.task.key_stroke_m is not None:
         from mjx_finger.piano import keystroke_metrics
 

@@ -224,6 +224,9 @@ def make_batched_update(setups, vmap: bool = True):
 
     from mjx_finger.sim import rollout
 
+    from train.loop import trace_description
+    from train.traced import LazyCachedJit
+
     s0 = setups[0]
     for s in setups[1:]:
         if not _same_task(s0, s):
@@ -236,6 +239,11 @@ def make_batched_update(setups, vmap: bool = True):
     varying = [jnp.stack([jnp.asarray(lv[k]) for lv in all_leaves]) for k in varying_idx]
     controller, metric, target, qpos0 = s0.controller, s0.metric, s0.task.target, s0.task.qpos0
     optimizer = s0.optimizer
+
+    def stored(fn, kind):
+        """jit, with the trace stored in the compilation cache folder (train/traced.py)."""
+        return LazyCachedJit(fn, name=f"study-{kind}-{s0.config.task}", cache_dir=s0.config.cache_dir,
+                             description={"base": trace_description(s0.config), "varying": varying_idx})
 
     def loss_one(params, fields, reflex, weight):
         leaves = list(base_leaves)
@@ -250,7 +258,6 @@ def make_batched_update(setups, vmap: bool = True):
     if not vmap:
         lbfgs = s0.config.optimizer == "lbfgs"
 
-        @jax.jit
         def single(params, opt_state, f, r, weight):
             value_fn = lambda q: loss_one(q, f, r, weight)  # noqa: E731
             if lbfgs:
@@ -261,6 +268,8 @@ def make_batched_update(setups, vmap: bool = True):
                 loss, grads = jax.value_and_grad(value_fn)(params)
                 upd, opt_state = optimizer.update(grads, opt_state, params)
             return optax.apply_updates(params, upd), opt_state, loss, optax.tree.norm(grads)
+
+        single = stored(single, "lane")
 
         def update_lanes(params, opt_state, fields, reflex, weight, active=None):
             take = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
@@ -276,11 +285,11 @@ def make_batched_update(setups, vmap: bool = True):
             stacked = [jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[o[k] for o in outs]) for k in range(4)]
             return tuple(stacked)
 
+        update_lanes.traced = single
         return update_lanes, varying
 
     if s0.config.optimizer == "lbfgs":
 
-        @jax.jit
         def _update(params, opt_state, fields, reflex, weight):
             # optax.value_and_grad_from_state, batched: reuse the line search's value and
             # gradient; recompute (all lanes, once) only where one is missing (the first step)
@@ -304,7 +313,6 @@ def make_batched_update(setups, vmap: bool = True):
 
     else:
 
-        @jax.jit
         def _update(params, opt_state, fields, reflex, weight):
             value, grad = batched_vg(params, fields, reflex, weight)
 
@@ -315,17 +323,36 @@ def make_batched_update(setups, vmap: bool = True):
             params, opt_state = jax.vmap(one)(params, opt_state, grad)
             return params, opt_state, value, jax.vmap(optax.tree.norm)(grad)
 
+    _update = stored(_update, "vmap")
+
     def update(params, opt_state, fields, reflex, weight, active=None):
         return _update(params, opt_state, fields, reflex, weight)
 
+    update.traced = _update
     return update, varying
 
 
+class StudyInterrupted(KeyboardInterrupt):
+    """SIGINT/SIGTERM stopped the study; its state is saved, ``--resume`` continues it."""
+
+
+def group_checkpoint_name(configs) -> str:
+    """The checkpoint file (in the study folder) of a batch of variants."""
+    return f"checkpoint-{pathlib.Path(configs[0].out).name}-x{len(configs)}.pkl"
+
+
 def train_batched(configs, progress: bool = True, label: str = "batch", setups=None,
-                  vmap: bool = True) -> list[dict]:
+                  vmap: bool = True, checkpoint_dir=None, resume: bool = False) -> list[dict]:
     """Train same-structure variants together (one compiled, vmapped step); write each
-    variant's run folder exactly as ``train.loop.train`` does (no checkpoints); return the
-    metrics, each with ``batched_with`` (the batch's run folders) added."""
+    variant's run folder exactly as ``train.loop.train`` does; return the metrics, each
+    with ``batched_with`` (the batch's run folders) added.
+
+    With ``checkpoint_dir``, the batch's whole state is saved there every
+    ``checkpoint_every`` steps and when SIGINT/SIGTERM arrives (then
+    :class:`StudyInterrupted` is raised); ``resume`` continues from that file, to
+    the same final numbers as an uninterrupted run.  The file is removed once
+    every variant's folder is written.
+    """
     import jax
     import jax.numpy as jnp
     from tqdm import tqdm
@@ -340,16 +367,46 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         pathlib.Path(c.out).mkdir(parents=True, exist_ok=True)
     B = len(setups)
     update, fields = make_batched_update(setups, vmap=vmap)
-    params0 = [loop._strong(loop.initial_params(s)) for s in setups]
     stack = lambda trees: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)  # noqa: E731
-    params = stack(params0)
+    take = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
     reflex = None if setups[0].reflex is None else stack([s.reflex for s in setups])
     opt_init = jax.vmap(setups[0].optimizer.init)
-    opt_state = opt_init(params)
-    t_start = time.perf_counter()
-    init_rmse = [float(fingertip_rmse_m(loop.score(s, p)[1], s.task.target)) for s, p in zip(setups, params0)]
-
     cfg = configs[0]
+    ckpt_name = group_checkpoint_name(configs)
+    ckpt_dir = None if checkpoint_dir is None else pathlib.Path(checkpoint_dir)
+    as_dicts = [dataclasses.asdict(c) for c in configs]
+
+    if resume and ckpt_dir is not None and (ckpt_dir / ckpt_name).exists():
+        state = loop.load_checkpoint(ckpt_dir, ckpt_name)
+        if len(state["configs"]) != B or not all(loop._same_run(a, b) for a, b in zip(state["configs"], as_dicts)):
+            raise loop.TrainingError(f"--resume: {ckpt_dir / ckpt_name} was written by a different study "
+                                     "configuration; delete it or use another --out")
+        params, opt_state = loop._strong(state["params"]), loop._strong(state["opt_state"])
+        start, losses = int(state["step"]), [[float(v) for v in x] for x in state["losses"]]
+        best = [(float(b), take(loop._strong(state["best_params"]), i)) for i, b in enumerate(state["best_loss"])]
+        active, failure = np.asarray(state["active"], dtype=bool).copy(), list(state["failure"])
+        init_rmse, compile_s, wall_before = list(state["init_rmse"]), state["compile_s"], float(state["wall_s"])
+        if progress:
+            print(f"resuming {label} at step {start} from {ckpt_dir / ckpt_name}", flush=True)
+    else:
+        params0 = [loop._strong(loop.initial_params(s)) for s in setups]
+        params = stack(params0)
+        opt_state = opt_init(params)
+        start, losses, wall_before, compile_s = 0, [[] for _ in range(B)], 0.0, None
+        best = [(math.inf, take(params, i)) for i in range(B)]
+        active, failure = np.ones(B, dtype=bool), [None] * B
+        init_rmse = [float(fingertip_rmse_m(loop.score(s, p)[1], s.task.target)) for s, p in zip(setups, params0)]
+    t_start = time.perf_counter()
+
+    def checkpoint(step):
+        if ckpt_dir is None:
+            return
+        loop.save_checkpoint(ckpt_dir, {
+            "configs": as_dicts, "step": step, "params": params, "opt_state": opt_state, "losses": losses,
+            "best_loss": [b[0] for b in best], "best_params": stack([b[1] for b in best]), "active": active,
+            "failure": failure, "init_rmse": init_rmse, "compile_s": compile_s,
+            "wall_s": wall_before + time.perf_counter() - t_start}, ckpt_name)
+
     time_s = np.asarray(setups[0].task.target.time_s)
     stalled = getattr(loop, "_stalled", lambda losses, rtol: False)
     stall_rtol = getattr(cfg, "stall_rtol", 0.0) or 0.0
@@ -361,48 +418,54 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         cut = time_s[-1] * (stage + 1) / cfg.curriculum_stages
         return jnp.asarray((time_s <= cut + 1e-9).astype(float))
 
-    take = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
-    losses = [[] for _ in range(B)]
-    best = [(math.inf, take(params, i)) for i in range(B)]
-    active = np.ones(B, dtype=bool)
-    failure = [None] * B
-    compile_s = None
-    bar = tqdm(total=cfg.steps, disable=not progress, unit="it", dynamic_ncols=True, desc=f"{label} x{B}")
-    for step in range(cfg.steps):
-        stage = stage_of(step)
-        if step > 0 and stage != stage_of(step - 1):
-            opt_state = opt_init(params)
-            best = [(math.inf, take(params, i)) for i in range(B)]
-        t0 = time.perf_counter()
-        new_params, new_state, loss, gnorm = update(params, opt_state, fields, reflex, stage_weight(stage),
-                                                    active=active.copy())
-        loss, gnorm = np.asarray(loss), np.asarray(gnorm)
-        if compile_s is None:
-            compile_s = time.perf_counter() - t0
-        for i in np.nonzero(active)[0]:
-            if not (math.isfinite(loss[i]) and math.isfinite(gnorm[i])):
-                failure[i] = f"non-finite {'loss' if not math.isfinite(loss[i]) else 'gradient'} at step {step}"
-                active[i] = False
-                continue
-            losses[i].append(float(loss[i]))
-            if loss[i] < best[i][0]:
-                best[i] = (float(loss[i]), take(params, i))  # the loss of the params before this update
-        # lanes that are done keep their parameters (the batch still computes them)
-        keep = jnp.asarray(active)
-        sel = lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
-        params = jax.tree_util.tree_map(sel, new_params, params)
-        opt_state = jax.tree_util.tree_map(sel, new_state, opt_state)
-        last_stage = stage == cfg.curriculum_stages - 1
-        for i in np.nonzero(active)[0]:
-            if last_stage and (losses[i][-1] <= cfg.tol or stalled(losses[i], stall_rtol)):
-                active[i] = False
-        finite = loss[np.isfinite(loss)] if np.isfinite(loss).any() else np.array([np.nan])
-        bar.set_postfix(loss=f"{finite.min():.3e}..{finite.max():.3e}", active=int(active.sum()))
-        bar.update(1)
-        if not active.any():
-            break
+    interrupted = None
+    bar = tqdm(total=cfg.steps, initial=start, disable=not progress, unit="it", dynamic_ncols=True,
+               desc=f"{label} x{B}")
+    with loop.StopRequest() as stop:
+        for step in range(start, cfg.steps):
+            if not active.any():
+                break
+            stage = stage_of(step)
+            if step > 0 and stage != stage_of(step - 1):
+                opt_state = opt_init(params)
+                best = [(math.inf, take(params, i)) for i in range(B)]
+            t0 = time.perf_counter()
+            new_params, new_state, loss, gnorm = update(params, opt_state, fields, reflex, stage_weight(stage),
+                                                        active=active.copy())
+            loss, gnorm = np.asarray(loss), np.asarray(gnorm)
+            if compile_s is None:
+                compile_s = time.perf_counter() - t0
+            for i in np.nonzero(active)[0]:
+                if not (math.isfinite(loss[i]) and math.isfinite(gnorm[i])):
+                    failure[i] = f"non-finite {'loss' if not math.isfinite(loss[i]) else 'gradient'} at step {step}"
+                    active[i] = False
+                    continue
+                losses[i].append(float(loss[i]))
+                if loss[i] < best[i][0]:
+                    best[i] = (float(loss[i]), take(params, i))  # the loss of the params before this update
+            # lanes that are done keep their parameters (the batch still computes them)
+            keep = jnp.asarray(active)
+            sel = lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
+            params = jax.tree_util.tree_map(sel, new_params, params)
+            opt_state = jax.tree_util.tree_map(sel, new_state, opt_state)
+            last_stage = stage == cfg.curriculum_stages - 1
+            for i in np.nonzero(active)[0]:
+                if last_stage and (losses[i][-1] <= cfg.tol or stalled(losses[i], stall_rtol)):
+                    active[i] = False
+            finite = loss[np.isfinite(loss)] if np.isfinite(loss).any() else np.array([np.nan])
+            bar.set_postfix(loss=f"{finite.min():.3e}..{finite.max():.3e}", active=int(active.sum()))
+            bar.update(1)
+            if stop.signal is not None:
+                interrupted = step + 1
+                checkpoint(step + 1)
+                break
+            if (step + 1) % cfg.checkpoint_every == 0:
+                checkpoint(step + 1)
     bar.close()
-    wall_s = time.perf_counter() - t_start
+    if interrupted is not None:
+        where = f"saved in {ckpt_dir / ckpt_name}" if ckpt_dir is not None else "not saved (no checkpoint folder)"
+        raise StudyInterrupted(f"{label}: interrupted by signal {stop.signal} after step {interrupted}; state {where}")
+    wall_s = wall_before + time.perf_counter() - t_start
     results = []
     for i, s in enumerate(setups):
         out = pathlib.Path(s.config.out)
@@ -412,11 +475,14 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
             if math.isfinite(final_loss) and final_loss < best[i][0]:
                 best[i] = (final_loss, p_last)
         write_json(out / "config.json", dataclasses.asdict(s.config))
-        m = loop.finish(s, best[i][1], losses[i], wall_s, compile_s or 0.0, out, init_rmse[i])
+        m = loop.finish(s, best[i][1], losses[i], wall_s, compile_s or 0.0, out, init_rmse[i],
+                        extra={"trace_cache": getattr(getattr(update, "traced", None), "status", None)})
         m["batched_with"] = [c.out for c in configs]
         m["training_failure"] = failure[i]
         write_json(out / "metrics.json", m)
         results.append(m)
+    if ckpt_dir is not None:
+        (ckpt_dir / ckpt_name).unlink(missing_ok=True)
     return results
 
 
@@ -646,9 +712,16 @@ def _reusable(run: pathlib.Path, config) -> dict | None:
 
 def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = None, dt_s: float | None = None,
               video: bool = False, progress: bool = True, sequential: bool = False, reuse: bool = False,
-              cache_dir: str | None = None, optimizer: str = "lbfgs", vmap: bool | None = None) -> dict:
+              cache_dir: str | None = None, optimizer: str = "lbfgs", vmap: bool | None = None,
+              resume: bool = False, checkpoint_every: int | None = None) -> dict:
     """Train every variant of ``study`` (from :func:`load_study`), write the tables and the
-    chart into ``out``; return the ``study.json`` content."""
+    chart into ``out``; return the ``study.json`` content.
+
+    SIGINT/SIGTERM saves the running variant (or batch of variants) and raises
+    :class:`StudyInterrupted`; ``resume=True`` then reuses the finished variants and
+    continues the interrupted ones from their checkpoints, to the same numbers as an
+    uninterrupted study.
+    """
     from train import loop
 
     import jax
@@ -663,6 +736,9 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
     variants = [dict(v, surgery=[dict(m) for m in v["surgery"]]) for v in study["variants"]]
     resolve_start_postures(variants, task, dt_s)
     extra = {} if cache_dir is None else {"cache_dir": cache_dir}
+    if checkpoint_every is not None:
+        extra["checkpoint_every"] = checkpoint_every
+    reuse = reuse or resume
     configs = [loop.TrainConfig(task=task, out=str(out / v["slug"]), surgery=tuple(v["surgery"]), steps=steps,
                                 dt_s=dt_s, video=video, optimizer=optimizer, **extra) for v in variants]
     metrics: list[dict | None] = [None] * len(variants)
@@ -685,14 +761,16 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
             print(f"training {how}: {names}", flush=True)
         if len(g) > 1:
             batch = train_batched([configs[i] for i in g], progress=progress, label=f"{len(g)} variants",
-                                  setups=[built[i] for i in g], vmap=vmap)
+                                  setups=[built[i] for i in g], vmap=vmap, checkpoint_dir=out, resume=resume)
             for i, m in zip(g, batch):
                 metrics[i] = m
         else:
             i = g[0]
-            m = loop.train(configs[i], progress=progress)
+            started = resume and (pathlib.Path(configs[i].out) / loop.CHECKPOINT).exists()
+            m = loop.train(configs[i], resume=started, progress=progress)
             if "interrupted_at_step" in m:
-                raise KeyboardInterrupt(f"variant {variants[i]['name']} interrupted")
+                raise StudyInterrupted(f"variant {variants[i]['name']!r} interrupted after step "
+                                       f"{m['interrupted_at_step']}; its checkpoint is in {configs[i].out}")
             metrics[i] = m
     dt_used = json.loads((pathlib.Path(configs[0].out) / "config.json").read_text())["dt_s"]
     rows = [summarise(v, m, max_forces_n(v["surgery"], dt_used, task), pathlib.Path(c.out))
@@ -726,6 +804,7 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
 
 def main(argv=None) -> int:
     from mjx_finger.tasks import TASKS
+    from train import loop
 
     ap = argparse.ArgumentParser(prog="python -m train.study", description=__doc__.split("\n")[0].split(": ", 1)[1])
     ap.add_argument("study_file", help="JSON (or YAML, with PyYAML) study file: {name, variants: [{name, surgery}]}")
@@ -744,6 +823,11 @@ def main(argv=None) -> int:
                      help="same-structure variants share one compiled single-variant step, called variant by "
                           "variant (default on CPU: no variant waits for the slowest line search)")
     ap.add_argument("--reuse", action="store_true", help="reuse finished variant folders of the same configuration")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue an interrupted study in --out: reuse finished variants, continue the others "
+                         "from their checkpoints")
+    ap.add_argument("--checkpoint-every", type=int, default=None,
+                    help="optimiser steps between checkpoints (default: the trainer's 25; always on a signal)")
     ap.add_argument("--cache-dir", help="JAX compilation cache folder ('' disables; default: the trainer's)")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args(argv)
@@ -759,9 +843,20 @@ def main(argv=None) -> int:
     if args.steps is not None and args.steps < 1:
         print(f"error: --steps must be >= 1, got {args.steps}", file=sys.stderr)
         return 2
-    result = run_study(study, args.out, task=task, steps=args.steps, dt_s=args.dt_s, video=args.video,
-                       progress=not args.quiet, sequential=args.sequential, reuse=args.reuse, cache_dir=args.cache_dir,
-                       optimizer=args.optimizer, vmap=args.vmap)
+    if args.checkpoint_every is not None and args.checkpoint_every < 1:
+        print(f"error: --checkpoint-every must be >= 1, got {args.checkpoint_every}", file=sys.stderr)
+        return 2
+    try:
+        result = run_study(study, args.out, task=task, steps=args.steps, dt_s=args.dt_s, video=args.video,
+                           progress=not args.quiet, sequential=args.sequential, reuse=args.reuse,
+                           cache_dir=args.cache_dir, optimizer=args.optimizer, vmap=args.vmap, resume=args.resume,
+                           checkpoint_every=args.checkpoint_every)
+    except StudyInterrupted as err:
+        print(f"interrupted: {err}. Continue with the same command and --resume.", flush=True)
+        return 130
+    except (loop.TrainingError, ModelError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print((pathlib.Path(args.out) / "study.md").read_text())
     print(f"wall time {result['wall_s']:.0f} s; results in {args.out}: "
           "study.md, study.csv, study.json, force_shares.png")

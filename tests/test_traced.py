@@ -1,0 +1,68 @@
+"""The stored traced functions (train/traced.py): round trip, keys, corrupt files."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+from train.traced import cache_key, cached_jit
+
+
+def _problem():
+    opt = optax.adam(0.1)
+    params = {"w": jnp.arange(3.0), "b": jnp.array(0.5)}
+
+    def step(p, state, x):
+        loss, g = jax.value_and_grad(lambda q: jnp.sum((q["w"] * x + q["b"]) ** 2))(p)
+        updates, state = opt.update(g, state, p)
+        return optax.apply_updates(p, updates), state, loss
+
+    return step, (params, opt.init(params), jnp.ones(3))
+
+
+def test_a_stored_trace_is_loaded_and_gives_the_same_numbers(tmp_path):
+    step, args = _problem()
+    first, status1 = cached_jit(step, args, name="toy", description={"lr": 0.1}, cache_dir=str(tmp_path))
+    again, status2 = cached_jit(step, args, name="toy", description={"lr": 0.1}, cache_dir=str(tmp_path))
+    assert (status1, status2) == ("exported", "loaded")
+    a, b, c = first(*args), again(*args), jax.jit(step)(*args)
+    for x, y in ((a, b), (a, c)):
+        assert jax.tree_util.tree_structure(x) == jax.tree_util.tree_structure(y)
+        for u, v in zip(jax.tree_util.tree_leaves(x), jax.tree_util.tree_leaves(y)):
+            np.testing.assert_array_equal(u, v)
+    # the optimiser state comes back as optax's NamedTuples, ready for the next step
+    p, state, _ = again(*args)
+    again(p, state, args[2])
+    assert len(list((tmp_path / "exported").glob("toy-*.jaxexp"))) == 1
+
+
+def test_the_key_changes_with_the_description_and_the_shapes():
+    _, args = _problem()
+    base = cache_key("toy", {"lr": 0.1}, args)
+    assert cache_key("toy", {"lr": 0.2}, args) != base
+    params, state, x = args
+    assert cache_key("toy", {"lr": 0.1}, (params, state, jnp.ones(4))) != base
+    assert cache_key("toy", {"lr": 0.1}, (params, state, jnp.ones(3, dtype=jnp.float32))) != base
+    assert cache_key("toy", {"lr": 0.1}, args) == base
+
+
+def test_a_corrupt_artefact_is_traced_again(tmp_path):
+    step, args = _problem()
+    cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+    (artefact,) = (tmp_path / "exported").glob("toy-*.jaxexp")
+    artefact.write_bytes(b"truncated")
+    with pytest.warns(UserWarning, match="unreadable traced function"):
+        call, status = cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+    assert status == "exported"
+    np.testing.assert_array_equal(call(*args)[2], jax.jit(step)(*args)[2])
+
+
+def test_wrong_argument_structure_and_no_cache(tmp_path):
+    step, args = _problem()
+    call, _ = cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+    with pytest.raises(ValueError, match="argument structure"):
+        call(args[0], args[1])
+    plain, status = cached_jit(step, args, name="toy", description={}, cache_dir="")
+    assert status == "jit" and not (tmp_path / "nothing").exists()
+    np.testing.assert_array_equal(plain(*args)[2], call(*args)[2])

@@ -1,0 +1,169 @@
+"""A disk cache of traced functions: a warm training start skips JAX tracing.
+
+JAX's persistent compilation cache skips XLA compilation, but every new process
+still traces and lowers the Python function first: for the MJX gradient inside an
+L-BFGS step that is 30-60 s on a 2-core CPU, most of a warm start.  This module
+stores the traced function itself, as a serialized :mod:`jax.export` artefact, so
+a later process deserializes it (milliseconds), lowers a thin wrapper (under a
+second) and gets the compiled executable from the persistent compilation cache.
+
+The artefact is keyed by everything that can change the traced computation: a
+caller-given description (the run configuration and the contents of any input
+file), the source of ``mjx_finger``, ``train`` and ``models``, the versions of
+jax, jaxlib, mujoco, mujoco-mjx and optax, the backend and the float64 flag, and
+the arguments' shapes and dtypes.  Any change gives a new key, so a stale artefact
+is never used; a corrupt or unreadable one is rebuilt (with a warning).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.metadata
+import json
+import pathlib
+import pickle
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_finger.io_utils import atomic_path
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SOURCE_DIRS = ("mjx_finger", "train", "models")
+PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "optax")
+SUBDIR = "exported"
+
+
+@functools.lru_cache(maxsize=1)
+def source_digest() -> str:
+    """SHA-256 of every ``.py`` and ``.xml`` file of the package, the trainer and the models."""
+    h = hashlib.sha256()
+    for d in SOURCE_DIRS:
+        for path in sorted((ROOT / d).rglob("*")):
+            if path.suffix in (".py", ".xml") and "__pycache__" not in path.parts:
+                h.update(str(path.relative_to(ROOT)).encode())
+                h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def environment() -> dict:
+    """Package versions, backend and float64 flag: part of every key."""
+    versions = {}
+    for p in PACKAGES:
+        try:
+            versions[p] = importlib.metadata.version(p)
+        except importlib.metadata.PackageNotFoundError:
+            versions[p] = None
+    return {"versions": versions, "backend": jax.default_backend(),
+            "device": str(jax.devices()[0].device_kind), "x64": bool(jax.config.jax_enable_x64)}
+
+
+def _committed(tree):
+    """Every array committed to the default device.
+
+    jit compiles a separate executable for uncommitted inputs (fresh numpy / optax
+    init values) and for committed ones (the outputs of the previous step): without
+    this, the second optimiser step compiled the whole MJX gradient a second time.
+    """
+    return jax.device_put(tree, jax.devices()[0])
+
+
+def _spec(x) -> jax.ShapeDtypeStruct:
+    return jax.ShapeDtypeStruct(np.shape(x), jnp.asarray(x).dtype)
+
+
+def cache_key(name: str, description: dict, args) -> str:
+    """The hex digest naming the artefact of ``name`` traced for ``args``."""
+    leaves, treedef = jax.tree_util.tree_flatten(args)
+    shapes = [(tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves]
+    blob = json.dumps({"name": name, "description": description, "env": environment(), "source": source_digest(),
+                       "args": shapes, "tree": str(treedef)}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:32]
+
+
+def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None):
+    """``jax.jit(fn)``, traced once per key and stored under ``cache_dir/exported``.
+
+    Args:
+      fn: a pure function of the pytree ``args`` (positional) returning a pytree.
+      args: example arguments (their shapes, dtypes and tree structure are fixed;
+        calls with other structures raise ``ValueError``).
+      name: a file-name prefix (``update``).
+      description: JSON-able description of everything else ``fn`` depends on
+        (configuration, input-file digests); it goes into the key.
+      cache_dir: the compilation cache folder; ``""``/``None`` gives plain ``jax.jit``.
+
+    Returns:
+      ``(call, status)``: ``call(*args)`` runs the function; ``status`` is
+      ``"loaded"`` (a stored trace was used), ``"exported"`` (traced and stored now)
+      or ``"jit"`` (no cache).
+    """
+    if not cache_dir:
+        jitted = jax.jit(fn)
+        return (lambda *a: jitted(*_committed(a))), "jit"
+    leaves, in_tree = jax.tree_util.tree_flatten(args)
+    specs = [_spec(x) for x in leaves]
+    path = pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
+    out_tree = None
+
+    def flat(*xs):
+        nonlocal out_tree
+        out = fn(*jax.tree_util.tree_unflatten(in_tree, xs))
+        out_leaves, out_tree = jax.tree_util.tree_flatten(out)
+        return out_leaves
+
+    exported, status = None, "loaded"
+    if path.exists():
+        try:
+            exported = jax.export.deserialize(bytearray(path.read_bytes()))
+            out_tree = _load_out_tree(path)
+        except Exception as err:  # noqa: BLE001 - a bad artefact is rebuilt, never fatal
+            warnings.warn(f"ignoring unreadable traced function {path} ({err}); tracing again", stacklevel=2)
+            exported = None
+    if exported is None:
+        status = "exported"
+        exported = jax.export.export(jax.jit(flat))(*specs)
+        _save_out_tree(path, out_tree)  # first: an artefact on disk always has its tree
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(exported.serialize())
+    call_flat = jax.jit(exported.call)
+    dtypes = [s.dtype for s in specs]
+
+    def call(*a):
+        xs, tree = jax.tree_util.tree_flatten(a)
+        if tree != in_tree:
+            raise ValueError(f"{name}: called with argument structure {tree}, traced for {in_tree}")
+        # strong dtypes: a weak-typed input (an optimiser's init) must not retrace the wrapper
+        xs = _committed([jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)])
+        return jax.tree_util.tree_unflatten(out_tree, call_flat(*xs))
+
+    return call, status
+
+
+def _save_out_tree(path: pathlib.Path, out_tree) -> None:
+    with atomic_path(path.with_suffix(".tree")) as tmp:
+        tmp.write_bytes(pickle.dumps(out_tree))
+
+
+def _load_out_tree(path: pathlib.Path):
+    return pickle.loads(path.with_suffix(".tree").read_bytes())
+
+
+class LazyCachedJit:
+    """:func:`cached_jit` whose example arguments are those of the first call.
+
+    ``status`` is ``None`` until the first call, then as :func:`cached_jit`'s.
+    """
+
+    def __init__(self, fn, *, name: str, description: dict, cache_dir: str | None):
+        self._fn, self._name, self._description, self._cache_dir = fn, name, description, cache_dir
+        self._call, self.status = None, None
+
+    def __call__(self, *args):
+        if self._call is None:
+            self._call, self.status = cached_jit(self._fn, args, name=self._name, description=self._description,
+                                                 cache_dir=self._cache_dir)
+        return self._call(*args)
