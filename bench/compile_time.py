@@ -63,6 +63,8 @@ def _make_update(setup, example=None):
     update = _orig(setup, example)
     calls = []
     def wrapped(*args):
+        if not calls:
+            print("FIRST_STEP_START %.6f" % (time.time() - T0), flush=True)
         out = update(*args)
         if not calls:
             jax.block_until_ready(out)
@@ -98,7 +100,9 @@ def train_start(cache: str, run_dir: str) -> dict:
     out, wall = _run(TRAIN_CHILD, ["grasp", "--steps", "1", "--no-video", "--quiet", "--out", run_dir,
                                    "--cache-dir", cache])
     line = next(ln for ln in out.splitlines() if ln.startswith("FIRST_STEP_DONE"))
-    return {"to_first_step_s": float(line.split()[1]), "process_wall_s": wall}
+    start = next(ln for ln in out.splitlines() if ln.startswith("FIRST_STEP_START"))
+    return {"to_first_step_s": float(line.split()[1]), "to_first_step_start_s": float(start.split()[1]),
+            "process_wall_s": wall}
 
 
 def main(argv=None):
@@ -106,29 +110,33 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out")
+    ap.add_argument("--parts", default="gradient,train", help="comma-separated: gradient, train")
     args = ap.parse_args(argv)
+    parts = set(args.parts.split(","))
     import gradient_iteration as G
     from mjx_finger.io_utils import write_json
 
     res = {"machine": G.machine_info(), "note": G.NOTE_CPU, "command": " ".join(["python", *sys.argv])}
     with tempfile.TemporaryDirectory(prefix="mjxf_bench_cache_") as tmp:
-        g_cache = os.path.join(tmp, "grad")
-        print("== gradient: cold (no cache)", flush=True)
-        res["gradient"] = {"cold_no_cache": gradient_start("")}
-        res["gradient"]["cold_empty_cache"] = gradient_start(g_cache)
-        warm = [gradient_start(g_cache) for _ in range(args.repeats)]
-        res["gradient"]["warm"] = warm
-        res["gradient"]["warm_median_to_first_grad_s"] = statistics.median(w["to_first_grad_s"] for w in warm)
-        print(f"  cold {res['gradient']['cold_no_cache']['to_first_grad_s']:.1f} s, "
-              f"warm {res['gradient']['warm_median_to_first_grad_s']:.1f} s", flush=True)
-        print("== python -m train grasp: cold / warm cache", flush=True)
-        t_cache = os.path.join(tmp, "train")
-        res["train"] = {"cold": train_start(t_cache, os.path.join(tmp, "run0"))}
-        warm = [train_start(t_cache, os.path.join(tmp, f"run{i + 1}")) for i in range(args.repeats)]
-        res["train"]["warm"] = warm
-        res["train"]["warm_median_to_first_step_s"] = statistics.median(w["to_first_step_s"] for w in warm)
-        print(f"  cold {res['train']['cold']['to_first_step_s']:.1f} s, "
-              f"warm {res['train']['warm_median_to_first_step_s']:.1f} s", flush=True)
+        if "gradient" in parts:
+            g_cache = os.path.join(tmp, "grad")
+            print("== gradient: cold (no cache)", flush=True)
+            res["gradient"] = {"cold_no_cache": gradient_start("")}
+            res["gradient"]["cold_empty_cache"] = gradient_start(g_cache)
+            warm = [gradient_start(g_cache) for _ in range(args.repeats)]
+            res["gradient"]["warm"] = warm
+            res["gradient"]["warm_median_to_first_grad_s"] = statistics.median(w["to_first_grad_s"] for w in warm)
+            print(f"  cold {res['gradient']['cold_no_cache']['to_first_grad_s']:.1f} s, "
+                  f"warm {res['gradient']['warm_median_to_first_grad_s']:.1f} s", flush=True)
+        if "train" in parts:
+            print("== python -m train grasp: cold / warm cache", flush=True)
+            t_cache = os.path.join(tmp, "train")
+            res["train"] = {"cold": train_start(t_cache, os.path.join(tmp, "run0"))}
+            warm = [train_start(t_cache, os.path.join(tmp, f"run{i + 1}")) for i in range(args.repeats)]
+            res["train"]["warm"] = warm
+            res["train"]["warm_median_to_first_step_s"] = statistics.median(w["to_first_step_s"] for w in warm)
+            print(f"  cold {res['train']['cold']['to_first_step_s']:.1f} s, "
+                  f"warm {res['train']['warm_median_to_first_step_s']:.1f} s", flush=True)
     out = pathlib.Path(args.out or ROOT / "bench" / "results" / f"compile_{G.machine_name(res['machine'])}.json")
     write_json(out, res)
     print(f"wrote {out}")

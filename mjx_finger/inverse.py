@@ -164,3 +164,149 @@ def initial_forces(m: mujoco.MjModel, target, q0_rad=None) -> tuple[np.ndarray, 
         np.asarray(target.tip_xz_m), q0_rad, m=m)
     tau = inverse_dynamics_torques(m, q)
     return tendon_forces_for_torques(m, q, tau), q
+
+
+# --- a low-force joint path for a fingertip path (the redundancy resolved by the DIP) -------
+def ik_given_dip(tip_xz_m, dip_rad, lengths_m=C.LENGTHS_M) -> np.ndarray:
+    """Joint angles ``[T, 3]`` (rad) that put the fingertip at ``tip_xz_m [T, 2]`` (m) with the
+    DIP at ``dip_rad [T]`` (rad), the PIP on its flexed branch.
+
+    Where the tip is out of reach with that DIP angle (only within about 0.1 mm of the
+    straight finger's reach), the DIP is straightened just enough to reach it.
+    """
+    l1, l2, l3 = np.asarray(lengths_m, dtype=float)
+    tip = np.asarray(tip_xz_m, dtype=float)
+    q3 = np.asarray(dip_rad, dtype=float)
+    r = np.hypot(tip[:, 0], tip[:, 1])
+    far = (r**2 - l1**2 - (l2**2 + l3**2 + 2 * l2 * l3 * np.cos(q3))) > 2 * l1 * np.sqrt(
+        l2**2 + l3**2 + 2 * l2 * l3 * np.cos(q3))
+    q3 = np.where(far, np.sign(q3) * np.arccos(np.clip(((r - l1)**2 - l2**2 - l3**2) / (2 * l2 * l3), -1, 1)), q3)
+    l23 = np.sqrt(l2**2 + l3**2 + 2 * l2 * l3 * np.cos(q3))
+    gamma = np.arccos(np.clip((r**2 - l1**2 - l23**2) / (2 * l1 * l23), -1, 1))  # PIP-to-tip line vs proximal
+    q2 = gamma + np.angle(l2 + l3 * np.exp(-1j * q3))
+    q1 = np.arctan2(-tip[:, 1], tip[:, 0]) + np.angle(l1 + l23 * np.exp(-1j * gamma))
+    return np.stack([q1, q2, q3], axis=1)
+
+
+def _null_vector(A):
+    """Unit vectors ``[..., 4]`` spanning the null space of ``A [..., 3, 4]``."""
+    n = np.stack([(-1)**i * np.linalg.det(np.delete(A, i, axis=-1)) for i in range(4)], axis=-1)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def tension_cost(A, tau, max_force_n: float = C.MAX_TENDON_FORCE_N, penalty: float = 100.0):
+    """``(F [N, 4] N, cost [N])``: per sample, the tensions with ``A F = tau`` (``A [N, 3, 4]`` m,
+    ``tau [N, 3]`` N m) minimising ``|F|^2 / max^2 + penalty * (distance outside [0, max], N)^2``.
+
+    Exact: the cost is a convex piecewise quadratic on the line of exact solutions, so
+    its minimum is at a breakpoint or a stationary point of one piece.
+    """
+    fp = np.einsum("nji,nj->ni", A, np.linalg.solve(A @ np.swapaxes(A, -1, -2), tau[..., None])[..., 0])
+    n = _null_vector(A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = np.concatenate([-fp / n, (max_force_n - fp) / n], axis=1)
+    b = np.sort(np.where(np.isfinite(b), b, 0.0), axis=1)
+    lo = np.concatenate([np.full((len(b), 1), -1e9), b], axis=1)
+    hi = np.concatenate([b, np.full((len(b), 1), 1e9)], axis=1)
+    mid = np.concatenate([b[:, :1] - 1, 0.5 * (b[:, 1:] + b[:, :-1]), b[:, -1:] + 1], axis=1)
+    Fm = fp[:, None] + mid[..., None] * n[:, None]
+    w = 1 / max_force_n**2 + penalty * ((Fm < 0) | (Fm > max_force_n))
+    off = np.where(Fm > max_force_n, max_force_n, 0.0)
+    s = np.clip(-(w * n[:, None] * (fp[:, None] - off)).sum(-1) / (w * n[:, None]**2).sum(-1), lo, hi)
+    F = fp[:, None] + s[..., None] * n[:, None]
+    cost = (F**2).sum(-1) / max_force_n**2 + penalty * (np.minimum(F, 0)**2
+                                                        + np.maximum(F - max_force_n, 0)**2).sum(-1)
+    k = np.argmin(cost, axis=1)
+    rows = np.arange(len(b))
+    return F[rows, k], cost[rows, k]
+
+
+def quasi_static_torques(q_rad, qdot_rad_s, lengths_m=C.LENGTHS_M) -> np.ndarray:
+    """Joint torques ``[..., 3]`` (N m, flexion +) for gravity and joint damping only (the
+    inertial part is < 0.01 N m on the 1 s circle): the thesis' masses at mid-phalanx."""
+    q = np.asarray(q_rad, dtype=float)
+    lengths, mass = np.asarray(lengths_m), np.asarray(C.MASSES_KG)
+    seg = lengths * np.cos(np.cumsum(q, axis=-1))
+    joint_x = np.concatenate([np.zeros_like(seg[..., :1]), np.cumsum(seg, axis=-1)[..., :-1]], axis=-1)
+    com_x = joint_x + C.COM_FRACTION * seg
+    grav = np.stack([-C.GRAVITY_M_S2 * (mass[j:] * (com_x[..., j:] - joint_x[..., j:j + 1])).sum(-1)
+                     for j in range(3)], axis=-1)
+    damping = np.array([C.JOINT_DAMPING_NMS[j] for j in C.JOINTS])
+    return grav + damping * np.asarray(qdot_rad_s)
+
+
+def low_force_path(m: mujoco.MjModel, tip_xz_m, *, stage_steps: int = 10, resolution_deg: float = 0.25,
+                   max_dip_step_rad: float = 0.1, margin_deg: float = 2.0, knots_per_s: float = 25.0) -> np.ndarray:
+    """Joint angles ``[T, 3]`` (rad) following ``tip_xz_m [T, 2]`` (m, one sample per model
+    timestep, starting at the straight finger) with low tendon tensions.
+
+    The finger is redundant (3 joints, 2-D tip): this picks the DIP angle by dynamic
+    programming over a grid (``resolution_deg``) at every ``stage_steps``-th sample,
+    minimising the integral of :func:`tension_cost` of the quasi-static (gravity +
+    damping) torques, inside the joint limits less ``margin_deg`` (the DIP may touch
+    its extension limit); the other two angles follow from :func:`ik_given_dip`.  The
+    DIP path is then smoothed by a least-squares Catmull-Rom spline (``knots_per_s``).
+    Takes a few seconds.
+    """
+    from mjx_finger.controllers import catmull_rom_basis
+    from mjx_finger.moment_arms import moment_arms_c
+
+    tip = np.asarray(tip_xz_m, dtype=float)
+    lengths = model_lengths_m(m)
+    ids = [m.joint(j).id for j in C.JOINTS]
+    lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
+    # moment arms depend on the PIP and DIP only (ED's); tabulate them
+    q2g, q3g = np.linspace(lo[1], hi[1], 81), np.linspace(lo[2] - 0.05, hi[2], 61)
+    Q2, Q3 = np.meshgrid(q2g, q3g, indexing="ij")
+    table = moment_arms_c(m, np.stack([np.zeros(Q2.size), Q2.ravel(), Q3.ravel()], axis=1))
+    from scipy.interpolate import RegularGridInterpolator
+
+    arm_fn = RegularGridInterpolator((q2g, q3g), table.reshape(len(q2g), len(q3g), 12), bounds_error=False,
+                                     fill_value=None)
+
+    def arms(q):  # [..., 3] -> [N, 3 joints, 4 tendons]
+        return np.swapaxes(arm_fn(q.reshape(-1, 3)[:, 1:]).reshape(-1, 4, 3), 1, 2)
+
+    tips = tip[::stage_steps]
+    step_s = m.opt.timestep * stage_steps
+    grid = np.deg2rad(np.arange(C.JOINT_RANGE_DEG["DIP"][0], C.JOINT_RANGE_DEG["DIP"][1] + 1e-9, resolution_deg))
+    n = len(grid)
+    Q = np.stack([ik_given_dip(np.repeat(p[None], n, 0), grid, lengths) for p in tips])  # [K+1, n, 3]
+    margin = np.deg2rad(margin_deg) * np.array([1.0, 1.0, 0.0])
+    cum = np.cumsum(Q, axis=-1)
+    reach = np.stack([(lengths * np.cos(cum)).sum(-1), -(lengths * np.sin(cum)).sum(-1)], axis=-1)
+    ok = (np.all((Q >= lo + margin) & (Q <= hi - np.deg2rad(margin_deg)), axis=-1)
+          & (np.abs(reach - tips[:, None]).max(-1) < 1e-9))
+    w = int(round(max_dip_step_rad / np.deg2rad(resolution_deg)))
+    offsets = np.arange(-w, w + 1)
+    to = np.repeat(np.arange(n)[:, None], len(offsets), axis=1)
+    frm = to + offsets[None]
+    inside = (frm >= 0) & (frm < n)
+    frm = np.clip(frm, 0, n - 1)
+    cost = np.where(np.arange(n) == np.argmin(np.abs(grid)), 0.0, np.inf)  # start: the straight DIP
+    back = np.zeros((len(tips) - 1, n), dtype=int)
+    for k in range(len(tips) - 1):
+        qa, qb = Q[k][frm], Q[k + 1][to]
+        tau = quasi_static_torques(0.5 * (qa + qb), (qb - qa) / step_s, lengths)
+        _, c = tension_cost(arms(0.5 * (qa + qb)), tau.reshape(-1, 3))
+        total = np.where(inside & ok[k][frm] & ok[k + 1][:, None], cost[frm] + step_s * c.reshape(n, -1), np.inf)
+        best = np.argmin(total, axis=1)
+        back[k], cost = frm[np.arange(n), best], total[np.arange(n), best]
+    path = [int(np.argmin(cost))]
+    for k in range(len(tips) - 2, -1, -1):
+        path.append(back[k][path[-1]])
+    dip = grid[path[::-1]]
+    duration_s = (len(tip) - 1) * m.opt.timestep
+    n_knots = max(4, int(round(duration_s * knots_per_s)) + 1)
+    coef, *_ = np.linalg.lstsq(catmull_rom_basis(len(dip), n_knots), dip, rcond=None)
+    return ik_given_dip(tip, catmull_rom_basis(len(tip), n_knots) @ coef, lengths)
+
+
+def low_force_initial_forces(m: mujoco.MjModel, target, headroom_n: float = 1.5) -> np.ndarray:
+    """Tendon forces ``[T, 4]`` (N) for a fingertip-only target along :func:`low_force_path`
+    (discrete inverse dynamics, then :func:`tendon_forces_for_torques`), kept ``headroom_n``
+    (N) inside ``[0, max]``: a spline knot fitted to 0 or 40 N sits in the sigmoid's flat
+    tail, where its gradient is ~30x smaller than 1.5 N inside."""
+    q = low_force_path(m, np.asarray(target.tip_xz_m))
+    forces = tendon_forces_for_torques(m, q, inverse_dynamics_torques(m, q))
+    return np.clip(forces, headroom_n, m.actuator_ctrlrange[:, 1] - headroom_n)

@@ -110,21 +110,77 @@ def _forced_task(name, fn, duration_s, dt_s, model, description):
     return Task(name, Target.from_trajectory(tr, forces_n=forces), dt_s, "tip", description)
 
 
-def circle_target(duration_s: float = 1.0, dt_s: float = 0.001, radius_m: float = 0.03) -> Target:
-    """The thesis' circle: r = 0.03 m centred at (finger length - r, 0), clockwise.
+CIRCLE_RAMP_S = 0.1
+"""Speed-up and slow-down time (s) of the constant-speed circle timing."""
 
-    Starts and ends at the straight fingertip; the lower half first (x from +r to
-    -r), then the upper half; samples uniform in x (so the speed varies), as in
-    the thesis.
+CIRCLE_SPEED_KNOTS_RAD_S = (0.0, 1.5, 2.1, 2.3, 2.5, 2.7, 3.0, 3.3, 3.6, 4.0, 4.4,
+                            5.0, 5.9, 7.7, 11.0, 14.0, 14.0, 11.5, 10.0, 7.0, 0.0)
+"""The default circle's angular speed (rad/s) at t = 0, 0.05, ..., 1 s of the 1 s circle
+(rescaled so that it makes exactly one turn).  Levelled effort: the fastest speed at
+each point of the circle for which some posture needs at most ~45 N of tendon tension
+against gravity and joint damping (``docs/training.md``, "The circle"), i.e. slow where the
+nearly straight finger must shorten (the first quarter), fast in the upper half."""
+
+
+def circle_phase_rad(t_s, duration_s: float = 1.0, timing: str = "levelled", ramp_s: float = CIRCLE_RAMP_S):
+    """The circle's angle (rad, 0 to 2 pi, clockwise from the straight fingertip) at ``t_s`` (s).
+
+    ``timing``: ``"levelled"``: the angular speed interpolates
+    :data:`CIRCLE_SPEED_KNOTS_RAD_S` (monotone cubic, scaled to ``duration_s``);
+    ``"constant"``: constant angular speed ``2 pi / (duration - ramp)`` rad/s, reached
+    from rest over ``ramp_s`` (s) (speed ``~ sin^2``) and left the same way.  Both start
+    and end at rest.
+    """
+    s = np.clip(np.asarray(t_s, dtype=float) / duration_s, 0.0, 1.0)
+    if timing == "levelled":
+        from scipy.interpolate import PchipInterpolator
+
+        knots = np.asarray(CIRCLE_SPEED_KNOTS_RAD_S)
+        angle = PchipInterpolator(np.linspace(0.0, 1.0, len(knots)), knots).antiderivative()
+        return 2 * np.pi * (angle(s) - angle(0.0)) / (angle(1.0) - angle(0.0))
+    if timing != "constant":
+        raise TaskError(f"unknown circle timing {timing!r}; choose levelled, constant or thesis")
+    ramp = ramp_s / duration_s
+    speed = 2 * np.pi / (1 - ramp)  # rad per unit of s
+
+    def ramp_part(u):  # integral of sin^2(pi u / 2) from 0 to u
+        return u / 2 - np.sin(np.pi * u) / (2 * np.pi)
+
+    return np.where(s < ramp, speed * ramp * ramp_part(np.clip(s / ramp, 0, 1)),
+                    np.where(s > 1 - ramp, 2 * np.pi - speed * ramp * ramp_part(np.clip((1 - s) / ramp, 0, 1)),
+                             speed * (s - ramp / 2)))
+
+
+def circle_target(duration_s: float = 1.0, dt_s: float = 0.001, radius_m: float = 0.03,
+                  timing: str = "levelled", ramp_s: float = CIRCLE_RAMP_S) -> Target:
+    """The thesis' circle: r = ``radius_m`` (m) centred at (finger length - r, 0) (m), clockwise,
+    ``duration_s`` (s) sampled every ``dt_s`` (s).
+
+    Starts and ends at the straight fingertip, the lower half first.  ``timing``:
+
+    * ``"levelled"`` (default): :func:`circle_phase_rad` with
+      :data:`CIRCLE_SPEED_KNOTS_RAD_S`: slow through the first quarter, fast in the
+      upper half, at rest at both ends (peak tip speed 0.45 m/s).  Even so the 1 s
+      circle needs more than 40 N somewhere (``scripts/circle_feasibility.py``);
+    * ``"constant"``: constant angular speed with ``ramp_s`` (s) ramps, at rest at both
+      ends (peak tip speed 0.21 m/s; needs up to ~82 N in the first quarter);
+    * ``"thesis"``: samples uniform in x (lower half from x = +r to -r, then the upper
+      half back), as in the thesis: the tip speed is infinite at x = +-r, which no
+      finger can follow (inverse dynamics asks up to 28 N m at the MCP).
     """
     T = n_samples(duration_s, dt_s)
-    half = (T - 1) // 2
     centre = C.FINGER_LENGTH_M - radius_m
-    x1 = np.linspace(radius_m, -radius_m, half + 1)
-    x2 = np.linspace(-radius_m, radius_m, T - half)[1:]
-    z1 = -np.sqrt(np.clip(radius_m**2 - x1**2, 0, None))
-    z2 = np.sqrt(np.clip(radius_m**2 - x2**2, 0, None))
-    tip = np.stack([np.concatenate([x1, x2]) + centre, np.concatenate([z1, z2])], axis=1)
+    if timing == "thesis":
+        half = (T - 1) // 2
+        x1 = np.linspace(radius_m, -radius_m, half + 1)
+        x2 = np.linspace(-radius_m, radius_m, T - half)[1:]
+        z1 = -np.sqrt(np.clip(radius_m**2 - x1**2, 0, None))
+        z2 = np.sqrt(np.clip(radius_m**2 - x2**2, 0, None))
+        tip = np.stack([np.concatenate([x1, x2]) + centre, np.concatenate([z1, z2])], axis=1)
+    else:
+        phase = circle_phase_rad(times_s(duration_s, dt_s), duration_s, timing, ramp_s)
+        tip = np.stack([centre + radius_m * np.cos(phase), -radius_m * np.sin(phase)], axis=1)
+        tip[-1] = [centre + radius_m, 0.0]  # exactly the straight fingertip
     return Target(time_s=times_s(duration_s, dt_s), tip_xz_m=tip)
 
 
@@ -196,7 +252,7 @@ def load_custom_target(path, dt_s: float = 0.001) -> Target:
     return Target(time_s=grid, tip_xz_m=joints[:, 3], q_rad=q, qdot_rad_s=qdot, joints_xz_m=joints)
 
 
-TASKS = ("grasp", "sine", "circle", "step", "keystroke", "custom")
+TASKS = ("grasp", "sine", "circle", "circle_thesis", "step", "keystroke", "custom")
 
 
 DEFAULT_DT_S = {"keystroke": 0.002}
@@ -234,7 +290,8 @@ def keystroke_task(dt_s: float, model) -> Task:
 
 
 def make_task(name: str, dt_s: float = 0.001, reference=None, model=None) -> Task:
-    """Build a task by name: ``grasp``, ``sine``, ``circle``, ``step``, ``keystroke`` or
+    """Build a task by name: ``grasp``, ``sine``, ``circle`` (our timing and start),
+    ``circle_thesis`` (the thesis' timing, uniform in x), ``step``, ``keystroke`` or
     ``custom`` (needs ``reference``).  ``keystroke`` needs ``model`` (with or without the key)."""
     if name == "grasp":
         return _forced_task(name, grasp_forces, 1.0, dt_s, model, "full grasp: FP = 10 N, 1 s")
@@ -243,8 +300,13 @@ def make_task(name: str, dt_s: float = 0.001, reference=None, model=None) -> Tas
                             "sine: IO |2 sin 2.5t|, FP |15 sin 3t|, ED |25 sin 1.75t|, 1.8 s")
     if name == "step":
         return _forced_task(name, step_forces, 1.5, dt_s, model, "sudden force change, 1.5 s")
-    if name == "circle":
-        return Task(name, circle_target(1.0, dt_s), dt_s, "tip", "fingertip circle r = 3 cm, 1 s")
+    if name in ("circle", "circle_thesis"):
+        from mjx_finger.inverse import low_force_initial_forces
+
+        timing = "thesis" if name == "circle_thesis" else "levelled"
+        return Task(name, circle_target(1.0, dt_s, timing=timing), dt_s, "tip",
+                    f"fingertip circle r = 3 cm, 1 s, {timing} timing",
+                    initial_forces=low_force_initial_forces if timing != "thesis" else None)
     if name == "keystroke":
         if model is None:
             from mjx_finger.model import load_model

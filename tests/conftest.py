@@ -27,3 +27,24 @@ def finger_mjx(finger_model):
     from mjx_finger.sim import to_mjx
 
     return to_mjx(finger_model)
+
+
+@pytest.fixture(scope="session")
+def tiny_keystroke_study(tmp_path_factory):
+    """One small keystroke study, trained once for the session (the keystroke's MJX
+    gradient through the key contact is the costliest compilation of the suite):
+    the intact finger and FS cut, trained together (vmap), one Adam step at dt 5 ms.
+    Returns ``(result, out_dir)``; each variant's folder is a full training run
+    (metrics.json with the key metrics, keystroke.png, trajectory.npz)."""
+    import json
+
+    from train.study import load_study, run_study
+
+    tmp = tmp_path_factory.mktemp("keystroke_study")
+    study_file = tmp / "tiny.json"
+    study_file.write_text(json.dumps({"name": "tiny", "variants": [
+        {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]}]}))
+    out = tmp / "study"
+    result = run_study(load_study(study_file), out, task="keystroke", steps=1, dt_s=0.005, progress=False,
+                       cache_dir=jax.config.jax_compilation_cache_dir or "", optimizer="adam", vmap=True)
+    return result, out

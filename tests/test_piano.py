@@ -125,21 +125,23 @@ def test_key_losses(key_model, target):
         key_depth_rmse_m(no_key, tgt)
 
 
-def test_train_keystroke_writes_key_metrics(tmp_path):
-    from train.loop import TrainConfig, build, train
+def test_trained_keystroke_writes_key_metrics(tmp_path, tiny_keystroke_study):
+    """A keystroke training run's folder (the intact variant of the session's tiny study,
+    written by the trainer's ``finish``) carries the key metrics and plot."""
+    from train.loop import TrainConfig, build
 
-    out = tmp_path / "ks"
-    # adam: one rollout per step compiles in a third of L-BFGS' time (its line search)
-    metrics = train(TrainConfig(task="keystroke", out=str(out), steps=2, dt_s=0.005, video=False,
-                                optimizer="adam", cache_dir=""), progress=False)
+    _, study_out = tiny_keystroke_study
+    out = study_out / "intact"
+    saved = json.loads((out / "metrics.json").read_text())
     for key in ("key_stroke_m", "key_depth_max_m", "time_to_full_press_s", "peak_key_force_n",
                 "fs_share_pressed", "fs_share_not_pressed", "reached_full_stroke"):
-        assert key in metrics
-    saved = json.loads((out / "metrics.json").read_text())
+        assert key in saved
     assert saved["loss"] == "key_depth+tip+" + piano.EFFORT_WEIGHT_SPEC and saved["piano_key"] is True
+    assert saved["reflex"] == {"kp_n_m": 5000.0, "kd_ns_m": 20.0}
     assert (out / "keystroke.png").stat().st_size > 10_000
     tr = np.load(out / "trajectory.npz")
     assert saved["key_depth_max_m"] == pytest.approx(tr["key_depth_m"].max())
+    assert 0.0 < saved["key_depth_max_m"] < 2 * saved["key_stroke_m"]  # pressed, not tunnelled through
     # the unloaded comparison: the same path, no key, no depth term
     setup = build(TrainConfig(task="keystroke", out=str(tmp_path / "nokey"), dt_s=0.005, piano_key=False))
     assert setup.loss_spec == "tip+" + piano.EFFORT_WEIGHT_SPEC

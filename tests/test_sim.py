@@ -108,15 +108,16 @@ def test_gradients_are_finite_and_match_finite_differences(grad_setup):
 def test_gradient_at_the_straight_start_pose_with_limits_active(finger_mjx):
     """q = 0 (degenerate for wraps) and a pose pressed into the limits: no NaN."""
     T = 40
+    grad = jax.jit(jax.grad(lambda f, q0: jnp.sum(S.rollout(finger_mjx, f, qpos0=q0).q_rad[-1])))  # one compile
     for q0 in (np.zeros(3), np.deg2rad([84.5, 119.5, 99.5])):
-        g = jax.grad(lambda f: jnp.sum(S.rollout(finger_mjx, f, qpos0=q0).q_rad[-1]))(
-            jnp.full((T, 4), 20.0))
+        g = grad(jnp.full((T, 4), 20.0), jnp.asarray(q0))
         assert bool(jnp.all(jnp.isfinite(g)))
 
 
 @pytest.mark.parametrize("forces, match", [
     (np.zeros((10, 3)), r"shape \[T, 4\]"),
     (np.zeros(4), r"shape \[T, 4\]"),
+    (np.zeros((0, 4)), r"T >= 1 steps\), got \(0, 4\)"),  # a horizon of 0
     (np.full((5, 4), np.nan), "NaN/inf"),
     (np.full((5, 4), np.inf), "NaN/inf"),
     (np.full((5, 4), -1.0), ">= 0 N"),

@@ -153,18 +153,9 @@ def test_study_file_errors(tmp_path):
     assert len(example["variants"]) >= 8
 
 
-def test_tiny_study_writes_its_tables(tmp_path):
+def test_tiny_study_writes_its_tables(tiny_keystroke_study):
     """Two same-structure variants, one optimiser step at dt 5 ms: trained together (vmap)."""
-    import jax
-
-    from train.study import load_study, run_study
-
-    study_file = tmp_path / "tiny.json"
-    study_file.write_text(json.dumps({"name": "tiny", "variants": [
-        {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]}]}))
-    out = tmp_path / "study"
-    result = run_study(load_study(study_file), out, task="keystroke", steps=1, dt_s=0.005, progress=False,
-                       cache_dir=jax.config.jax_compilation_cache_dir or "", optimizer="adam", vmap=True)
+    result, out = tiny_keystroke_study
     for name in ("study.md", "study.csv", "study.json", "force_shares.png"):
         assert (out / name).stat().st_size > 0, name
     assert result["groups"] == [["intact", "FS cut"]] and result["mode"].startswith("batched (vmap)")

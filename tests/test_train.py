@@ -208,6 +208,13 @@ def test_bad_training_options(tmp_path, small_reference):
 
     with pytest.raises(ValueError, match="--steps must be >= 1"):
         train(_config(tmp_path, small_reference).__class__(task="grasp", out=str(tmp_path), steps=0), progress=False)
+    for options, match in (({"dt_s": 0.0}, r"--dt must be > 0 s, got 0.0"), ({"dt_s": -1e-3}, "--dt must be > 0"),
+                           ({"dt_s": float("nan")}, "--dt must be > 0"), ({"lr": 0.0}, "--lr must be > 0"),
+                           ({"checkpoint_every": 0}, "--checkpoint-every must be >= 1"),
+                           ({"optimizer": "sgd"}, "unknown optimizer 'sgd'")):
+        with pytest.raises(ValueError, match=match):
+            train(_config(tmp_path / "bad", small_reference, **options), progress=False)
+    assert not (tmp_path / "bad").exists()  # refused before anything is written
     with pytest.raises(TrainingError, match="no checkpoint"):
         train(_config(tmp_path / "none", small_reference), resume=True, progress=False)
 

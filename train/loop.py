@@ -381,6 +381,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     """Run (or, with ``resume``, continue) training; write the run folder; return the metrics."""
     from tqdm import tqdm
 
+    config.validate()  # before anything is written
     enable_compilation_cache(config.cache_dir)
     out = pathlib.Path(config.out)
     out.mkdir(parents=True, exist_ok=True)

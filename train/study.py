@@ -59,6 +59,13 @@ DEFAULT_STEPS = 5
 """Optimiser steps per variant for a study (the keystroke's own default is 30): the
 8-variant example study must fit 15 minutes on a 2-core CPU; see docs/surgery.md."""
 
+DEFAULT_LINESEARCH_STEPS = 8
+"""Most trial steps per L-BFGS line search in a study (the trainer's default is 20).
+From the inverse-dynamics start most variants' line searches find little to improve,
+and a failing search costs one rollout + gradient per trial: in the example study
+(``runs/surgery_v2``, 20 trials) 4 of 6 variants of the shared group ended within
+0.3% of their start while each variant-step cost about 19 s.  See docs/surgery.md."""
+
 SATURATION_FRACTION = 0.97
 """A tendon counts as saturated when its peak tension reaches this fraction of its maximum."""
 
@@ -644,7 +651,8 @@ def write_table(rows: list[dict], study: dict, out: pathlib.Path) -> None:
     lines = [f"# {study['name']}", ""]
     if study.get("description"):
         lines += [study["description"], ""]
-    lines += [f"Task `{study['task']}`, {study['steps']} optimiser steps per variant, dt {study['dt_s']} s; "
+    searches = f" (line searches of at most {study['linesearch_steps']} trials)" if study.get("linesearch_steps") else ""
+    lines += [f"Task `{study['task']}`, {study['steps']} optimiser steps per variant{searches}, dt {study['dt_s']} s; "
               f"success = the key reached {study.get('full_press_fraction', 0.95):.0%} of its stroke.  "
               f"Force share = each tendon's part of the summed tendon force while the key is pressed "
               f"(depth > 1 mm; over the whole run where it never is).  Wall time {study['wall_s']:.0f} s "
@@ -713,7 +721,8 @@ def _reusable(run: pathlib.Path, config) -> dict | None:
 def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = None, dt_s: float | None = None,
               video: bool = False, progress: bool = True, sequential: bool = False, reuse: bool = False,
               cache_dir: str | None = None, optimizer: str = "lbfgs", vmap: bool | None = None,
-              resume: bool = False, checkpoint_every: int | None = None) -> dict:
+              resume: bool = False, checkpoint_every: int | None = None,
+              linesearch_steps: int | None = None) -> dict:
     """Train every variant of ``study`` (from :func:`load_study`), write the tables and the
     chart into ``out``; return the ``study.json`` content.
 
@@ -736,6 +745,7 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
     variants = [dict(v, surgery=[dict(m) for m in v["surgery"]]) for v in study["variants"]]
     resolve_start_postures(variants, task, dt_s)
     extra = {} if cache_dir is None else {"cache_dir": cache_dir}
+    extra["linesearch_steps"] = linesearch_steps or study.get("linesearch_steps") or DEFAULT_LINESEARCH_STEPS
     if checkpoint_every is not None:
         extra["checkpoint_every"] = checkpoint_every
     reuse = reuse or resume
@@ -790,7 +800,8 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
         parts.append("reused from earlier runs: " + ", ".join(reused))
     mode = "; ".join(parts)
     result = {"name": study["name"], "description": study.get("description"), "study_file": study.get("file"),
-              "task": task, "steps": steps, "dt_s": dt_used, "wall_s": round(wall_s, 1), "mode": mode,
+              "task": task, "steps": steps, "linesearch_steps": configs[0].linesearch_steps, "dt_s": dt_used,
+              "wall_s": round(wall_s, 1), "mode": mode,
               "groups": [[variants[i]["name"] for i in g] for g in groups],
               "full_press_fraction": (metrics[0] or {}).get("full_press_fraction", 0.95),
               "command": (" ".join(["python -m train.study", *sys.argv[1:]])
@@ -814,6 +825,8 @@ def main(argv=None) -> int:
                     help=f"optimiser steps per variant (default: the study's, else {DEFAULT_STEPS})")
     ap.add_argument("--dt", type=float, dest="dt_s", help="control step (s; default: the task's, keystroke 0.002)")
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the trainer's optimiser")
+    ap.add_argument("--linesearch-steps", type=int, default=None,
+                    help=f"most trials per L-BFGS line search (default: the study's, else {DEFAULT_LINESEARCH_STEPS})")
     ap.add_argument("--video", action="store_true", help="render a video per variant")
     ap.add_argument("--sequential", action="store_true", help="train every variant alone (no vmap batching)")
     how = ap.add_mutually_exclusive_group()
@@ -843,6 +856,9 @@ def main(argv=None) -> int:
     if args.steps is not None and args.steps < 1:
         print(f"error: --steps must be >= 1, got {args.steps}", file=sys.stderr)
         return 2
+    if args.linesearch_steps is not None and args.linesearch_steps < 1:
+        print(f"error: --linesearch-steps must be >= 1, got {args.linesearch_steps}", file=sys.stderr)
+        return 2
     if args.checkpoint_every is not None and args.checkpoint_every < 1:
         print(f"error: --checkpoint-every must be >= 1, got {args.checkpoint_every}", file=sys.stderr)
         return 2
@@ -850,7 +866,7 @@ def main(argv=None) -> int:
         result = run_study(study, args.out, task=task, steps=args.steps, dt_s=args.dt_s, video=args.video,
                            progress=not args.quiet, sequential=args.sequential, reuse=args.reuse,
                            cache_dir=args.cache_dir, optimizer=args.optimizer, vmap=args.vmap, resume=args.resume,
-                           checkpoint_every=args.checkpoint_every)
+                           checkpoint_every=args.checkpoint_every, linesearch_steps=args.linesearch_steps)
     except StudyInterrupted as err:
         print(f"interrupted: {err}. Continue with the same command and --resume.", flush=True)
         return 130
