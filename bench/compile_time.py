@@ -71,6 +71,7 @@ def _make_update(setup, example=None):
             print("FIRST_STEP_DONE %.6f" % (time.time() - T0), flush=True)
         calls.append(1)
         return out
+    wrapped.trace_status = update.trace_status
     return wrapped
 L.make_update = _make_update
 from train.__main__ import main

@@ -473,7 +473,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     write_json(out / "config.json", dataclasses.asdict(config))
     wall_s = wall_before + time.perf_counter() - t_start
     return finish(setup, best[1], losses, wall_s, compile_s or 0.0, out, init_rmse,
-                  extra={"trace_cache": update.trace_status})
+                  extra={"trace_cache": getattr(update, "trace_status", None)})
 
 
 def score(setup: Setup, params):
