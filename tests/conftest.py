@@ -9,7 +9,10 @@ import pytest
 import mjx_finger  # noqa: F401  (turns on float64)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-jax.config.update("jax_compilation_cache_dir", os.environ.get("MJX_FINGER_JAX_CACHE", str(REPO / ".jax_cache")))
+JAX_CACHE_DIR = os.environ.get("MJX_FINGER_JAX_CACHE", str(REPO / ".jax_cache"))
+"""The session's compilation cache (and stored traces): tests pass it as ``cache_dir``
+rather than reading ``jax.config``, which a CLI test may have pointed elsewhere."""
+jax.config.update("jax_compilation_cache_dir", JAX_CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 SHARED = REPO.parent / "shared"
@@ -46,5 +49,5 @@ def tiny_keystroke_study(tmp_path_factory):
         {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]}]}))
     out = tmp / "study"
     result = run_study(load_study(study_file), out, task="keystroke", steps=1, dt_s=0.005, progress=False,
-                       cache_dir=jax.config.jax_compilation_cache_dir or "", optimizer="adam", vmap=True)
+                       cache_dir=JAX_CACHE_DIR, optimizer="adam", vmap=True)
     return result, out

@@ -181,8 +181,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     study (grasp at dt 20 ms, 4 Adam steps, so it stays cheap)."""
     import signal
 
-    import jax
-
+    from conftest import JAX_CACHE_DIR
     from train import loop
     from train import study as S
 
@@ -190,7 +189,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     study_file.write_text(json.dumps({"name": "two", "variants": [
         {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.5}]}]}))
     options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", vmap=False, checkpoint_every=1,
-                   cache_dir=jax.config.jax_compilation_cache_dir or "")
+                   cache_dir=JAX_CACHE_DIR)
     whole = S.run_study(S.load_study(study_file), tmp_path / "whole", **options)
 
     real_save, saves = loop.save_checkpoint, []

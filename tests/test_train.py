@@ -159,13 +159,11 @@ def small_reference(tmp_path_factory):
 
 
 def _config(out, reference, **kw):
-    import jax
-
+    from conftest import JAX_CACHE_DIR
     from train.loop import TrainConfig
 
     # the session's compilation cache: the runs below share one stored trace (train/traced.py)
-    options = dict(steps=4, video=False, cache_dir=jax.config.jax_compilation_cache_dir or "", checkpoint_every=2,
-                   tol=0.0)
+    options = dict(steps=4, video=False, cache_dir=JAX_CACHE_DIR, checkpoint_every=2, tol=0.0)
     options.update(kw)
     return TrainConfig(task="custom", out=str(out), reference=str(reference), **options)
 

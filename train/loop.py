@@ -382,10 +382,10 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     from tqdm import tqdm
 
     config.validate()  # before anything is written
+    setup = build(config)  # bad input (task, reference, surgery) fails here, before any global change
     enable_compilation_cache(config.cache_dir)
     out = pathlib.Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
-    setup = build(config)
     config = setup.config  # the task's defaults filled in
 
     if resume:
