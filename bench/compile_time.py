@@ -59,8 +59,8 @@ T0 = float(os.environ["BENCH_T0"])
 import jax
 import train.loop as L
 _orig = L.make_update
-def _make_update(setup, example=None):
-    update = _orig(setup, example)
+def _make_update(setup):
+    update = _orig(setup)
     calls = []
     def wrapped(*args):
         if not calls:
@@ -70,8 +70,8 @@ def _make_update(setup, example=None):
             jax.block_until_ready(out)
             print("FIRST_STEP_DONE %.6f" % (time.time() - T0), flush=True)
         calls.append(1)
+        wrapped.status = update.status
         return out
-    wrapped.trace_status = update.trace_status
     return wrapped
 L.make_update = _make_update
 from train.__main__ import main
@@ -138,7 +138,7 @@ def main(argv=None):
             res["train"]["warm_median_to_first_step_s"] = statistics.median(w["to_first_step_s"] for w in warm)
             print(f"  cold {res['train']['cold']['to_first_step_s']:.1f} s, "
                   f"warm {res['train']['warm_median_to_first_step_s']:.1f} s", flush=True)
-    out = pathlib.Path(args.out or ROOT / "bench" / "results" / f"compile_{G.machine_name(res['machine'])}.json")
+    out = G.result_path("compile", res["machine"], args.out)
     write_json(out, res)
     print(f"wrote {out}")
     return res

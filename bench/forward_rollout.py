@@ -172,7 +172,7 @@ def main(argv=None):
     res = {"machine": info, "note": G.NOTE_CPU if info["backend"] == "cpu" else "GPU: medians after warm-up",
            "command": " ".join(["python", *sys.argv]), "n_steps": N_STEPS}
     sizes = [int(x) for x in args.sizes.split(",")]
-    out = pathlib.Path(args.out or ROOT / "bench" / "results" / f"forward_{G.machine_name(info)}.json")
+    out = G.result_path("forward", info, args.out)
     if not args.no_c:
         print("== C MuJoCo", flush=True)
         res["c"] = section_c([int(x) for x in (args.c_sizes or args.sizes).split(",")], args.repeats, args.threads)

@@ -110,6 +110,11 @@ def machine_name(info: dict | None = None) -> str:
     return f"cpu-{model}-{info['cores']}core"
 
 
+def result_path(prefix: str, info: dict | None = None, out: str | None = None) -> pathlib.Path:
+    """``out`` if given, else ``bench/results/<prefix>_<machine>.json``."""
+    return pathlib.Path(out or ROOT / "bench" / "results" / f"{prefix}_{machine_name(info)}.json")
+
+
 def block(x):
     return jax.block_until_ready(x)
 
@@ -538,7 +543,7 @@ def main(argv=None):
         else:
             raise SystemExit(f"unknown section {s}")
         res[s]["section_wall_s"] = time.perf_counter() - t0
-    out = pathlib.Path(args.out or ROOT / "bench" / "results" / f"gradient_{machine_name(info)}.json")
+    out = result_path("gradient", info, args.out)
     write_json(out, res)
     print(f"wrote {out}")
     return res

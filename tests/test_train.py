@@ -235,8 +235,8 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
 
     real = loop.make_update
 
-    def poisoned(setup, example=None):
-        update, calls = real(setup, example), {"n": 0}
+    def poisoned(setup):
+        update, calls = real(setup), {"n": 0}
 
         def run(params, opt_state, weight):
             new_params, new_state, loss, gnorm = update(params, opt_state, weight)

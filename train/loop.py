@@ -273,28 +273,33 @@ def trace_description(config: TrainConfig) -> dict:
     return json.loads(json.dumps(desc, default=str))
 
 
-def make_update(setup: Setup, example=None):
-    """The jitted optimiser step (see :func:`update_fn`).
+def make_update(setup: Setup):
+    """The jitted optimiser step (see :func:`update_fn`), traced at its first call.
 
-    With ``example = (params, opt_state, weight)`` and a cache folder in the config,
-    the traced step is stored there (``train.traced``): a later process with the same
-    configuration and source skips tracing and, through the compilation cache,
-    compilation.  The status (``loaded``/``exported``/``jit``) is ``update.trace_status``.
+    With a cache folder in the config the traced step is stored there
+    (``train.traced``): a later process with the same configuration and source skips
+    tracing and, through the compilation cache, compilation.  After the first call
+    ``update.status`` says which happened (``loaded``/``exported``/``jit``).
     """
-    from train.traced import cached_jit
+    from train.traced import LazyCachedJit
 
-    fn = update_fn(setup)
-    if example is None:
-        call, status = jax.jit(fn), "jit"
-    else:
-        call, status = cached_jit(fn, example, name=f"update-{setup.config.task}",
-                                  description=trace_description(setup.config), cache_dir=setup.config.cache_dir)
+    return LazyCachedJit(update_fn(setup), name=f"update-{setup.config.task}",
+                         description=trace_description(setup.config), cache_dir=setup.config.cache_dir)
 
-    def update(params, opt_state, weight):
-        return call(params, opt_state, weight)
 
-    update.trace_status = status
-    return update
+def curriculum(config: TrainConfig, time_s):
+    """``(stage_of, stage_weight)`` of the horizon curriculum: the stage of an optimiser
+    step, and a stage's sample weights ``[T]`` (1 up to its cut-off time, else 0)."""
+    time_s = np.asarray(time_s)
+
+    def stage_of(step):
+        return min(config.curriculum_stages - 1, step * config.curriculum_stages // config.steps)
+
+    def stage_weight(stage):
+        cut = time_s[-1] * (stage + 1) / config.curriculum_stages
+        return jnp.asarray((time_s <= cut + 1e-9).astype(float))
+
+    return stage_of, stage_weight
 
 
 def initial_params(setup: Setup):
@@ -403,16 +408,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         start, losses, wall_before = 0, [], 0.0
         best = (math.inf, params)
 
-    time_s = np.asarray(setup.task.target.time_s)
-
-    def stage_of(step):
-        return min(config.curriculum_stages - 1, step * config.curriculum_stages // config.steps)
-
-    def stage_weight(stage):
-        cut = time_s[-1] * (stage + 1) / config.curriculum_stages
-        return jnp.asarray((time_s <= cut + 1e-9).astype(float))
-
-    update = make_update(setup, (params, opt_state, stage_weight(0)))
+    stage_of, stage_weight = curriculum(config, setup.task.target.time_s)
+    update = make_update(setup)
 
     def checkpoint(step):
         save_checkpoint(out, {"config": dataclasses.asdict(config), "step": step, "params": params,
@@ -473,7 +470,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     write_json(out / "config.json", dataclasses.asdict(config))
     wall_s = wall_before + time.perf_counter() - t_start
     return finish(setup, best[1], losses, wall_s, compile_s or 0.0, out, init_rmse,
-                  extra={"trace_cache": getattr(update, "trace_status", None)})
+                  extra={"trace_cache": getattr(update, "status", None)})
 
 
 def score(setup: Setup, params):

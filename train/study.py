@@ -414,16 +414,9 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
             "failure": failure, "init_rmse": init_rmse, "compile_s": compile_s,
             "wall_s": wall_before + time.perf_counter() - t_start}, ckpt_name)
 
-    time_s = np.asarray(setups[0].task.target.time_s)
     stalled = getattr(loop, "_stalled", lambda losses, rtol: False)
     stall_rtol = getattr(cfg, "stall_rtol", 0.0) or 0.0
-
-    def stage_of(step):
-        return min(cfg.curriculum_stages - 1, step * cfg.curriculum_stages // cfg.steps)
-
-    def stage_weight(stage):
-        cut = time_s[-1] * (stage + 1) / cfg.curriculum_stages
-        return jnp.asarray((time_s <= cut + 1e-9).astype(float))
+    stage_of, stage_weight = loop.curriculum(cfg, setups[0].task.target.time_s)
 
     interrupted = None
     bar = tqdm(total=cfg.steps, initial=start, disable=not progress, unit="it", dynamic_ncols=True,
@@ -736,21 +729,23 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
     import jax
 
     out = pathlib.Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if vmap is None:  # see docs/surgery.md: on a CPU the vmapped line search waits for its slowest lane
         vmap = jax.default_backend() != "cpu"
-    steps = steps or study.get("steps") or DEFAULT_STEPS
+    steps = steps if steps is not None else study.get("steps") or DEFAULT_STEPS
     dt_s = dt_s if dt_s is not None else study.get("dt_s")
-    variants = [dict(v, surgery=[dict(m) for m in v["surgery"]]) for v in study["variants"]]
-    resolve_start_postures(variants, task, dt_s)
     extra = {} if cache_dir is None else {"cache_dir": cache_dir}
-    extra["linesearch_steps"] = linesearch_steps or study.get("linesearch_steps") or DEFAULT_LINESEARCH_STEPS
+    extra["linesearch_steps"] = (linesearch_steps if linesearch_steps is not None
+                                 else study.get("linesearch_steps") or DEFAULT_LINESEARCH_STEPS)
     if checkpoint_every is not None:
         extra["checkpoint_every"] = checkpoint_every
+    options = dict(task=task, steps=steps, dt_s=dt_s, video=video, optimizer=optimizer, **extra)
+    loop.TrainConfig(out=str(out), **options).validate()  # bad options fail before anything is done or written
+    out.mkdir(parents=True, exist_ok=True)
+    variants = [dict(v, surgery=[dict(m) for m in v["surgery"]]) for v in study["variants"]]
+    resolve_start_postures(variants, task, dt_s)
     reuse = reuse or resume
-    configs = [loop.TrainConfig(task=task, out=str(out / v["slug"]), surgery=tuple(v["surgery"]), steps=steps,
-                                dt_s=dt_s, video=video, optimizer=optimizer, **extra) for v in variants]
+    configs = [loop.TrainConfig(out=str(out / v["slug"]), surgery=tuple(v["surgery"]), **options) for v in variants]
     metrics: list[dict | None] = [None] * len(variants)
     if reuse:
         for i, c in enumerate(configs):
@@ -853,15 +848,6 @@ def main(argv=None) -> int:
     if task not in TASKS:
         print(f"error: unknown task {task!r}; choose one of {', '.join(TASKS)}", file=sys.stderr)
         return 2
-    if args.steps is not None and args.steps < 1:
-        print(f"error: --steps must be >= 1, got {args.steps}", file=sys.stderr)
-        return 2
-    if args.linesearch_steps is not None and args.linesearch_steps < 1:
-        print(f"error: --linesearch-steps must be >= 1, got {args.linesearch_steps}", file=sys.stderr)
-        return 2
-    if args.checkpoint_every is not None and args.checkpoint_every < 1:
-        print(f"error: --checkpoint-every must be >= 1, got {args.checkpoint_every}", file=sys.stderr)
-        return 2
     try:
         result = run_study(study, args.out, task=task, steps=args.steps, dt_s=args.dt_s, video=args.video,
                            progress=not args.quiet, sequential=args.sequential, reuse=args.reuse,
@@ -870,7 +856,7 @@ def main(argv=None) -> int:
     except StudyInterrupted as err:
         print(f"interrupted: {err}. Continue with the same command and --resume.", flush=True)
         return 130
-    except (loop.TrainingError, ModelError) as err:
+    except (loop.TrainingError, ModelError, ValueError) as err:  # ValueError: TrainConfig.validate's options
         print(f"error: {err}", file=sys.stderr)
         return 2
     print((pathlib.Path(args.out) / "study.md").read_text())
