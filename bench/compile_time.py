@@ -50,7 +50,8 @@ t1 = time.perf_counter()
 compiled = f.lower(p).compile()
 t_compile = time.perf_counter() - t1
 jax.block_until_ready(compiled(p))
-print("RESULT " + json.dumps({"to_first_grad_s": time.time() - T0, "compile_s": t_compile, "import_s": t_import}))
+print("RESULT " + json.dumps({"to_first_grad_s": time.time() - T0, "compile_s": t_compile, "import_s": t_import,
+                             "xla_flags": os.environ.get("XLA_FLAGS", "")}))
 """
 
 TRAIN_CHILD = r"""

@@ -54,7 +54,7 @@ from mjx_finger.controllers import ThesisCTRNN  # noqa: E402
 from mjx_finger.io_utils import write_json  # noqa: E402
 from mjx_finger.losses import LOSSES  # noqa: E402
 from mjx_finger.model import load_model  # noqa: E402
-from mjx_finger.sim import rollout, rollout_c, to_mjx  # noqa: E402
+from mjx_finger.sim import jacobian_chunk_for_batch, rollout, rollout_c, to_mjx  # noqa: E402
 from mjx_finger import tasks as T  # noqa: E402
 
 LOSS = "angles"  # the thesis' opt_angles: RMS over joint angles and velocities
@@ -264,16 +264,17 @@ def angle_loss_from_state(q, qd, target, qadr, vadr):
     return jnp.sqrt(jnp.mean(err**2))
 
 
-def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline"):
+def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline", jacobian_chunk: int | None = None):
     """``params -> loss``.  ``pipeline``: ``sim.rollout`` differentiated in reverse mode;
     ``jacobian``: ``sim.rollout(..., gradient="jacobian")`` (what ``python -m train`` runs:
     per-step Jacobians for all steps at once + the adjoint recursion);
-    ``lean``/``remat``/``remat_unroll4``: ``lean_rollout`` options."""
+    ``lean``/``remat``/``remat_unroll4``: ``lean_rollout`` options.  ``jacobian_chunk``: steps per
+    vectorised Jacobian batch of the ``jacobian`` rule (``sim.jacobian_chunk_for_batch`` under vmap)."""
     mx = to_mjx(m)
     if variant in ("pipeline", "jacobian"):  # sim.rollout's two gradient rules (the trainer runs "jacobian")
         metric = LOSSES[LOSS]
         gradient = "reverse" if variant == "pipeline" else "jacobian"
-        return lambda p: metric(rollout(mx, ctrl.forces(p), gradient=gradient), target)
+        return lambda p: metric(rollout(mx, ctrl.forces(p), gradient=gradient, jacobian_chunk=jacobian_chunk), target)
     if variant.startswith("fwdjac"):
         states = jacobian_rollout(mx, warm_grad="nowarm" not in variant)
         qadr, vadr = _finger_adr(m)
@@ -488,17 +489,22 @@ def section_peer(repeats: int, batch_sizes) -> dict:
         agree_jac.append(tree_rel_err(g_peer, mjx_vg(pi)[1]))
     out = {"times": times, "loss_c": lc, "loss_mjx": float(lm), "grad_rel_err": agree,
            "grad_rel_err_jacobian": agree_jac,
-           "c_peer_traj_per_s": 1.0 / times["c_peer"]["median_s"], "batched": {}, "batched_variant": "pipeline"}
-    # batched MJX gradients (vmap over parameter sets) on this machine
-    loss = mjx_loss_fn(m, target, ctrl, "pipeline")  # reverse mode: faster in batches; the jacobian rule hung at N = 16
-    bvg = jax.jit(jax.vmap(jax.value_and_grad(loss)))
+           "c_peer_traj_per_s": 1.0 / times["c_peer"]["median_s"], "batched": {}, "batched_reverse": {}}
+    # batched MJX gradients (vmap over parameter sets) on this machine: the jacobian rule (what
+    # a batched study runs), reverse mode for comparison up to N = 16
     for n in batch_sizes:
         pb = perturbed_params(p, n)
-        t = time_calls({"b": lambda: bvg(pb)}, repeats=max(3, repeats // 2))["b"]
-        out["batched"][str(n)] = {"median_s": t["median_s"], "first_s": t["first_s"],
-                                  "traj_per_s": n / t["median_s"],
-                                  "vs_c_peer": (n / t["median_s"]) / out["c_peer_traj_per_s"]}
-        print(f"  batched MJX gradient N={n}: {n / t['median_s']:.1f} traj/s", flush=True)
+        rules = {"batched": "jacobian"}
+        if n <= 16:
+            rules["batched_reverse"] = "pipeline"
+        for key, variant in rules.items():
+            chunk = jacobian_chunk_for_batch(n) if variant == "jacobian" else None
+            bvg = jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, variant, chunk))))
+            t = time_calls({"b": lambda: bvg(pb)}, repeats=max(3, repeats // 2))["b"]
+            out[key][str(n)] = {"median_s": t["median_s"], "first_s": t["first_s"], "jacobian_chunk": chunk,
+                                "traj_per_s": n / t["median_s"],
+                                "vs_c_peer": (n / t["median_s"]) / out["c_peer_traj_per_s"]}
+            print(f"  batched MJX gradient ({variant}) N={n}: {n / t['median_s']:.1f} traj/s", flush=True)
     return out
 
 

@@ -98,9 +98,10 @@ def tables(res: dict) -> str:
                   "| method | median per gradient | trajectories/s |", "|---|---|---|"]
         for k, t in pe["times"].items():
             lines.append(f"| {k} | {_ms(t['median_s'])} | {1 / t['median_s']:.2f} |")
-        for n, b in sorted(pe.get("batched", {}).items(), key=lambda kv: int(kv[0])):
-            lines.append(f"| MJX vmap N={n} ({pe.get('batched_variant', 'fwdjac')}) | {_ms(b['median_s'])} per batch | {b['traj_per_s']:.2f} "
-                         f"({b['vs_c_peer']:.2f}x the C peer) |")
+        for key, default in (("batched", pe.get("batched_variant", "jacobian")), ("batched_reverse", "pipeline")):
+            for n, b in sorted(pe.get(key, {}).items(), key=lambda kv: int(kv[0])):
+                lines.append(f"| MJX vmap N={n} ({default}) | {_ms(b['median_s'])} per batch | {b['traj_per_s']:.2f} "
+                             f"({b['vs_c_peer']:.2f}x the C peer) |")
         lines += ["", "Gradient agreement C peer vs MJX reverse mode (relative error, 4 parameter sets): "
                   + ", ".join(f"{x:.1e}" for x in pe["grad_rel_err"])]
         if "grad_rel_err_jacobian" in pe:

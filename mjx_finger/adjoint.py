@@ -13,7 +13,8 @@ and the adjoint recursion (``lam`` is dL/dc_{k+1}, zero after the last step)
     lam_k = A_k^T lam_{k+1} + C_k^T gs_k,    dL/du_k = B_k^T lam_{k+1} + D_k^T gs_k.
 
 The Jacobians are taken in *forward* mode (``jax.jacfwd``: one tangent per carry and
-input number, 13 for the bare finger), and, because the states are known once the
+input number, 13 for the bare finger; one pass per carry leaf and one for the input,
+so that a tangent only goes through the part of the step its leaf reaches), and, because the states are known once the
 forward pass has run, for all steps at once (``lax.map`` over time in chunks of
 ``chunk`` steps, ``vmap`` inside a chunk): vectorised work instead of a long
 sequential chain.  The recursion itself is a scan of small mat-vecs (well under 1 ms
@@ -39,7 +40,8 @@ DEFAULT_CHUNK = 64
 (``chunk x tangents`` MJX evaluations at once) for long horizons and batched studies."""
 
 
-def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | None = None):
+def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | None = None,
+                           tangent_groups=None):
     """``lax.scan(lambda c, x: step(args, c, *x), carry0, (us, ks))[1]`` with the adjoint rule.
 
     Args:
@@ -50,10 +52,20 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
       us: ``[T, ...]`` per-step inputs (differentiable), e.g. the tendon forces.
       ks: ``[T, ...]`` per-step constants (e.g. the step index); no gradient.
       chunk: steps per vectorised Jacobian batch in the backward pass (None: DEFAULT_CHUNK).
+      tangent_groups: which inputs share a forward-mode pass: a sequence of groups of
+        indices into ``carry leaves + [us]`` (``us`` is index ``len(carry leaves)``), each
+        index in exactly one group; None: one pass with every tangent.  Separate passes
+        skip the tangents a group cannot reach (the finger: ``((0,), (1, 2, 3))`` puts
+        the positions apart, 1.4x faster than one pass on the CPU).
 
     Returns:
       the stacked samples ``[T, ...]``.
     """
+
+    n_parts = len(jax.tree_util.tree_leaves(carry0)) + 1
+    if tangent_groups is not None and sorted(i for g in tangent_groups for i in g) != list(range(n_parts)):
+        raise ValueError(f"tangent_groups {tangent_groups} must hold each of 0 .. {n_parts - 1} (the carry's "
+                         f"{n_parts - 1} leaves, then the inputs) exactly once")
 
     def forward(args, carry0, us, ks, keep_carries: bool):
         def body(c, x):
@@ -75,15 +87,40 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
         c_flat0, unravel_c = ravel_pytree(first_row(carries))
         _, unravel_u = ravel_pytree(first_row(us))
         nc = c_flat0.shape[0]
-
-        def flat_step(z, k):
-            c2, s = step(args, unravel_c(z[:nc]), unravel_u(z[nc:]), k)
-            return ravel_pytree(c2)[0], ravel_pytree(s)[0]
+        c_def = jax.tree_util.tree_structure(first_row(carries))
 
         def jacobians(inp):
             c, u, k = inp
-            z = jnp.concatenate([ravel_pytree(c)[0], ravel_pytree(u)[0]])
-            return jax.jacfwd(lambda z: flat_step(z, k))(z)
+            c_leaves = jax.tree_util.tree_leaves(c)
+            u_flat = ravel_pytree(u)[0]
+
+            def flat_step(leaves, u_flat):
+                c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(u_flat), k)
+                return ravel_pytree(c2)[0], ravel_pytree(s)[0]
+
+            # The Jacobian columns, one forward-mode pass per group of inputs (the carry
+            # leaves and, last, the per-step input), the other inputs held constant:
+            # JAX then carries no tangent through the parts of the step a group does not
+            # reach (the finger's positions drive the kinematics and the tendons, its
+            # velocities, warm start and forces only the dynamics and the solver).
+            parts = [leaf.reshape(-1) for leaf in c_leaves] + [u_flat]
+            groups = tangent_groups or (tuple(range(len(parts))),)
+            blocks = {}
+            for group in groups:
+                def of_group(x, group=group):
+                    xs, o = list(parts), 0
+                    for i in group:
+                        xs[i] = x[o:o + parts[i].size]
+                        o += parts[i].size
+                    leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
+                    return flat_step(leaves, xs[-1])
+
+                jac = jax.jacfwd(of_group)(jnp.concatenate([parts[i] for i in group]))
+                o = 0
+                for i in group:
+                    blocks[i] = tuple(j[:, o:o + parts[i].size] for j in jac)
+                    o += parts[i].size
+            return tuple(jnp.concatenate([blocks[i][j] for i in range(len(parts))], axis=1) for j in range(2))
 
         jc, js = _chunked_map(jacobians, (carries, us, ks), chunk or DEFAULT_CHUNK)
         gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_samples)

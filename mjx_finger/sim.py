@@ -130,14 +130,27 @@ GRADIENTS = ("reverse", "jacobian")
 ``mjx.step``; gradients reach every input, the model's parameters included) or
 ``"jacobian"`` (:mod:`mjx_finger.adjoint`: per-step forward-mode Jacobians, taken for
 all steps at once, and the adjoint recursion; the same gradient w.r.t. the forces and
-the initial state, 3.2x faster on the CPU for the 1 s grasp (192 vs 606 ms), none
-w.r.t. the model; ``docs/benchmarks.md``).  For batches (``vmap``) use ``"reverse"``:
-it is the faster one there (6.0 vs 4.0 gradients/s at N = 16 vs 8 on the 2-core CPU),
-and vmapping the jacobian rule over 16 rollouts hung XLA:CPU (all threads parked)."""
+the initial state, none w.r.t. the model; on the CPU 3-4x faster than reverse mode for
+the 1 s grasp and also the faster one in batches; ``docs/benchmarks.md``)."""
+
+JACOBIAN_STEPS_PER_BATCH = 1024
+"""With ``gradient="jacobian"`` under ``vmap`` over ``N`` rollouts, each vectorised Jacobian
+batch holds ``N x jacobian_chunk`` steps; XLA:CPU was seen to hang (all threads parked)
+at 4096 (N = 64, chunk 64) and runs at 1024-2048.  :func:`jacobian_chunk_for_batch`
+keeps the product at this many."""
+
+
+def jacobian_chunk_for_batch(n_rollouts: int) -> int:
+    """Steps per vectorised Jacobian batch for a ``vmap`` over ``n_rollouts`` rollouts (the
+    ``jacobian_chunk`` of :func:`rollout`): ``JACOBIAN_STEPS_PER_BATCH // n_rollouts``
+    capped at the single-rollout default (``adjoint.DEFAULT_CHUNK``), at least 1."""
+    from mjx_finger.adjoint import DEFAULT_CHUNK
+
+    return max(1, min(DEFAULT_CHUNK, JACOBIAN_STEPS_PER_BATCH // max(1, int(n_rollouts))))
 
 
 def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=None,
-            gradient: str = "reverse") -> Trajectory:
+            gradient: str = "reverse", jacobian_chunk: int | None = None) -> Trajectory:
     """Simulate ``T`` steps under tendon tensions ``forces_n [T, 4]`` (N; FS, IO, FP, ED).
 
     Args:
@@ -151,6 +164,8 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
       gradient: ``"reverse"`` or ``"jacobian"`` (see :data:`GRADIENTS`); the values are
         identical, only the derivative rule differs.  With ``"jacobian"`` no gradient
         flows to ``mx`` or ``reflex``.
+      jacobian_chunk: with ``"jacobian"``, steps per vectorised Jacobian batch (None:
+        ``adjoint.DEFAULT_CHUNK``, 64); under ``vmap`` use :func:`jacobian_chunk_for_batch`.
 
     Returns:
       a :class:`Trajectory` of ``T`` samples (sample ``k`` at ``t = k*dt``).
@@ -195,7 +210,11 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     ks = jnp.arange(n)
     args = (mx, reflex, d0)  # the step's constants (no gradient to them with "jacobian")
     if gradient == "jacobian":
-        samples = scan_with_jacobian_vjp(step, args, carry0, forces_n, ks)
+        # qpos apart (it alone drives the kinematics and tendons), every other carry leaf and
+        # the forces in a second forward-mode pass: 1.6x faster than one pass on the CPU
+        groups = ((0,), tuple(range(1, len(carry0) + 1)))
+        samples = scan_with_jacobian_vjp(step, args, carry0, forces_n, ks, chunk=jacobian_chunk,
+                                         tangent_groups=groups)
     else:
         samples = jax.lax.scan(lambda c, x: step(args, c, *x), carry0, (forces_n, ks))[1]
     qpos, qvel, xz, ten_len, act_force = samples
@@ -213,7 +232,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     )
 
 
-rollout_jit = jax.jit(rollout, static_argnames=("gradient",))
+rollout_jit = jax.jit(rollout, static_argnames=("gradient", "jacobian_chunk"))
 """``jax.jit(rollout)``: compiled once per model structure and horizon."""
 
 

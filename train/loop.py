@@ -85,8 +85,8 @@ class TrainConfig:
         tuple of JSON-style dicts such as ``{"op": "cut", "tendon": "FS"}``.
       gradient: how the rollout is differentiated (``mjx_finger.sim.GRADIENTS``):
         "jacobian" (default: per-step forward-mode Jacobians for all steps at once,
-        then the adjoint recursion; the same gradient, 3.2x faster per grasp gradient
-        and 2.3x per L-BFGS step on the CPU; ``sim.GRADIENTS``) or
+        then the adjoint recursion; the same gradient, 4.3x faster per grasp CTRNN
+        gradient on the CPU, 134 vs 578 ms; ``sim.GRADIENTS``) or
         "reverse" (JAX reverse mode through every step).
     """
 

@@ -229,7 +229,7 @@ def make_batched_update(setups, vmap: bool = True):
     import jax.numpy as jnp
     import optax
 
-    from mjx_finger.sim import rollout
+    from mjx_finger.sim import jacobian_chunk_for_batch, rollout
 
     from train.loop import trace_description
     from train.traced import LazyCachedJit
@@ -252,18 +252,19 @@ def make_batched_update(setups, vmap: bool = True):
         return LazyCachedJit(fn, name=f"study-{kind}-{s0.config.task}", cache_dir=s0.config.cache_dir,
                              description={"base": trace_description(s0.config), "varying": varying_idx})
 
-    # Lanes run one by one use the config's gradient rule (default "jacobian"); batched
-    # lanes (vmap) use reverse mode: in a batch it is the faster one (bench: 6.0 vs 4.0
-    # trajectories/s at N = 16 vs 8), and vmapping the jacobian rule's batched Jacobians
-    # over 16 lanes hung XLA:CPU (all threads parked, 2-core machine).
-    gradient = s0.config.gradient if not vmap else "reverse"
+    # Every lane uses the config's gradient rule (default "jacobian", also the faster one in
+    # batches: bench 9.6 vs 6.5 trajectories/s at N = 16); batched lanes keep each
+    # vectorised Jacobian batch at sim.JACOBIAN_STEPS_PER_BATCH steps (XLA:CPU hung at 4096).
+    gradient = s0.config.gradient
+    jacobian_chunk = jacobian_chunk_for_batch(len(setups)) if vmap else None
 
     def loss_one(params, fields, reflex, weight):
         leaves = list(base_leaves)
         for k, v in zip(varying_idx, fields):
             leaves[k] = v
         mx = jax.tree_util.tree_unflatten(treedef, leaves)
-        tr = rollout(mx, controller.forces(params), qpos0=qpos0, reflex=reflex, gradient=gradient)
+        tr = rollout(mx, controller.forces(params), qpos0=qpos0, reflex=reflex, gradient=gradient,
+                     jacobian_chunk=jacobian_chunk)
         return metric(tr, target.replace(weight=weight))
 
     batched_vg = jax.vmap(jax.value_and_grad(loss_one), in_axes=(0, 0, 0, None))

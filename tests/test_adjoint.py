@@ -1,0 +1,48 @@
+"""mjx_finger.adjoint: the jacobian rule's gradient equals reverse mode's on a small scan,
+with every way of grouping the forward-mode passes."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_finger.adjoint import scan_with_jacobian_vjp
+
+
+def _step(args, carry, u, k):
+    """A nonlinear step with a 3-leaf carry (like qpos, qvel, warm start) and a per-step input."""
+    a, = args
+    x, v, w = carry
+    x2 = x + 0.1 * jnp.sin(v) * a
+    v2 = v * jnp.cos(x).sum() + jnp.tanh(u[:2]).sum() * w[0]
+    w2 = w * 0.5 + u[2:3] * x[:1] * u[3] + 1e-3 * k
+    return (x2, v2, w2), (x2 * v2[0], jnp.stack([w2.sum(), u.sum()]))
+
+
+def _loss(us, carry0, rule, groups=None):
+    args = (jnp.array(0.7),)
+    ks = jnp.arange(us.shape[0])
+    if rule == "reverse":
+        samples = jax.lax.scan(lambda c, x: _step(args, c, *x), carry0, (us, ks))[1]
+    else:
+        samples = scan_with_jacobian_vjp(_step, args, carry0, us, ks, chunk=4, tangent_groups=groups)
+    return sum(jnp.sum(jnp.sin(s) ** 2) for s in jax.tree_util.tree_leaves(samples))
+
+
+@pytest.mark.parametrize("groups", [None, ((0,), (1, 2, 3)), ((0,), (1,), (2,), (3,)), ((3, 1), (0, 2))])
+def test_grouped_jacobian_rule_equals_reverse_mode(groups):
+    rng = np.random.default_rng(0)
+    us = jnp.asarray(rng.normal(size=(11, 4)))  # 11 steps: chunks of 4 with a padded last chunk
+    carry0 = (jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=1)))
+    ref = jax.grad(_loss, argnums=(0, 1))(us, carry0, "reverse")
+    got = jax.grad(_loss, argnums=(0, 1))(us, carry0, "jacobian", groups)
+    for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(got)):
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
+    assert float(jnp.max(jnp.abs(ref[0]))) > 0
+
+
+def test_tangent_groups_must_cover_each_input_once():
+    us = jnp.zeros((3, 4))
+    carry0 = (jnp.zeros(2), jnp.zeros(2), jnp.zeros(1))
+    with pytest.raises(ValueError, match="exactly once"):
+        scan_with_jacobian_vjp(_step, (jnp.array(0.7),), carry0, us, jnp.arange(3), tangent_groups=((0,), (1, 2)))
