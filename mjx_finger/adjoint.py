@@ -13,9 +13,9 @@ and the adjoint recursion (``lam`` is dL/dc_{k+1}, zero after the last step)
     lam_k = A_k^T lam_{k+1} + C_k^T gs_k,    dL/du_k = B_k^T lam_{k+1} + D_k^T gs_k.
 
 The Jacobians are taken in *forward* mode (``jax.jacfwd``: one tangent per carry and
-input number, 13 for the bare finger; one pass per carry leaf and one for the input,
-so that a tangent only goes through the part of the step its leaf reaches), and, because the states are known once the
-forward pass has run, for all steps at once (``lax.map`` over time in chunks of
+input number, 13 for the bare finger, in passes over groups of inputs, ``tangent_groups``,
+so that a tangent only goes through the part of the step its group reaches), and,
+because the states are known once the forward pass has run, for all steps at once (``lax.map`` over time in chunks of
 ``chunk`` steps, ``vmap`` inside a chunk): vectorised work instead of a long
 sequential chain.  The recursion itself is a scan of small mat-vecs (well under 1 ms
 for 1000 steps).  The gradient is the same as reverse mode's to rounding
