@@ -489,7 +489,8 @@ def section_peer(repeats: int, batch_sizes) -> dict:
         agree_jac.append(tree_rel_err(g_peer, mjx_vg(pi)[1]))
     out = {"times": times, "loss_c": lc, "loss_mjx": float(lm), "grad_rel_err": agree,
            "grad_rel_err_jacobian": agree_jac,
-           "c_peer_traj_per_s": 1.0 / times["c_peer"]["median_s"], "batched": {}, "batched_reverse": {}}
+           "c_peer_traj_per_s": 1.0 / times["c_peer"]["median_s"], "batched": {}, "batched_variant": "jacobian",
+           "batched_reverse": {}}
     # batched MJX gradients (vmap over parameter sets) on this machine: the jacobian rule (what
     # a batched study runs), reverse mode for comparison up to N = 16
     for n in batch_sizes:

@@ -98,7 +98,7 @@ def tables(res: dict) -> str:
                   "| method | median per gradient | trajectories/s |", "|---|---|---|"]
         for k, t in pe["times"].items():
             lines.append(f"| {k} | {_ms(t['median_s'])} | {1 / t['median_s']:.2f} |")
-        for key, default in (("batched", pe.get("batched_variant", "jacobian")), ("batched_reverse", "pipeline")):
+        for key, default in (("batched", pe.get("batched_variant", "fwdjac")), ("batched_reverse", "pipeline")):
             for n, b in sorted(pe.get(key, {}).items(), key=lambda kv: int(kv[0])):
                 lines.append(f"| MJX vmap N={n} ({default}) | {_ms(b['median_s'])} per batch | {b['traj_per_s']:.2f} "
                              f"({b['vs_c_peer']:.2f}x the C peer) |")

@@ -56,7 +56,7 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
         indices into ``carry leaves + [us]`` (``us`` is index ``len(carry leaves)``), each
         index in exactly one group; None: one pass with every tangent.  Separate passes
         skip the tangents a group cannot reach (the finger: ``((0,), (1, 2, 3))`` puts
-        the positions apart, 1.4x faster than one pass on the CPU).
+        the positions apart: 1.4x faster than one pass on the CPU, 192 -> 134 ms).
 
     Returns:
       the stacked samples ``[T, ...]``.
@@ -84,42 +84,39 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
 
     def run_bwd(res, g_samples):
         args, carries, us, ks = res
-        c_flat0, unravel_c = ravel_pytree(first_row(carries))
+        c_row = first_row(carries)
+        c_flat0, unravel_c = ravel_pytree(c_row)
+        c_def = jax.tree_util.tree_structure(c_row)
         _, unravel_u = ravel_pytree(first_row(us))
         nc = c_flat0.shape[0]
-        c_def = jax.tree_util.tree_structure(first_row(carries))
 
         def jacobians(inp):
             c, u, k = inp
             c_leaves = jax.tree_util.tree_leaves(c)
-            u_flat = ravel_pytree(u)[0]
+            # the inputs as flat vectors: the carry's leaves, then the per-step input
+            parts = [leaf.reshape(-1) for leaf in c_leaves] + [ravel_pytree(u)[0]]
 
-            def flat_step(leaves, u_flat):
-                c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(u_flat), k)
+            def flat_step(xs):
+                leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
+                c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(xs[-1]), k)
                 return ravel_pytree(c2)[0], ravel_pytree(s)[0]
 
-            # The Jacobian columns, one forward-mode pass per group of inputs (the carry
-            # leaves and, last, the per-step input), the other inputs held constant:
-            # JAX then carries no tangent through the parts of the step a group does not
-            # reach (the finger's positions drive the kinematics and the tendons, its
-            # velocities, warm start and forces only the dynamics and the solver).
-            parts = [leaf.reshape(-1) for leaf in c_leaves] + [u_flat]
-            groups = tangent_groups or (tuple(range(len(parts))),)
+            # The Jacobian columns, one forward-mode pass per group of inputs, the other
+            # inputs held constant: JAX then carries no tangent through the parts of the
+            # step a group does not reach (the finger's positions drive the kinematics
+            # and the tendons, its velocities, warm start and forces only the dynamics
+            # and the solver).
             blocks = {}
-            for group in groups:
-                def of_group(x, group=group):
-                    xs, o = list(parts), 0
-                    for i in group:
-                        xs[i] = x[o:o + parts[i].size]
-                        o += parts[i].size
-                    leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
-                    return flat_step(leaves, xs[-1])
+            for group in tangent_groups or (tuple(range(len(parts))),):
+                def of_group(sub, group=group):
+                    xs = list(parts)
+                    for i, x in zip(group, sub):
+                        xs[i] = x
+                    return flat_step(xs)
 
-                jac = jax.jacfwd(of_group)(jnp.concatenate([parts[i] for i in group]))
-                o = 0
-                for i in group:
-                    blocks[i] = tuple(j[:, o:o + parts[i].size] for j in jac)
-                    o += parts[i].size
+                jac_c, jac_s = jax.jacfwd(of_group)(tuple(parts[i] for i in group))
+                for n, i in enumerate(group):
+                    blocks[i] = (jac_c[n], jac_s[n])
             return tuple(jnp.concatenate([blocks[i][j] for i in range(len(parts))], axis=1) for j in range(2))
 
         jc, js = _chunked_map(jacobians, (carries, us, ks), chunk or DEFAULT_CHUNK)

@@ -22,7 +22,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_finger import constants as C
-from mjx_finger.adjoint import scan_with_jacobian_vjp
+from mjx_finger.adjoint import DEFAULT_CHUNK, scan_with_jacobian_vjp
 from mjx_finger.trajectory import Trajectory
 
 KEY_JOINT = "key"
@@ -130,8 +130,9 @@ GRADIENTS = ("reverse", "jacobian")
 ``mjx.step``; gradients reach every input, the model's parameters included) or
 ``"jacobian"`` (:mod:`mjx_finger.adjoint`: per-step forward-mode Jacobians, taken for
 all steps at once, and the adjoint recursion; the same gradient w.r.t. the forces and
-the initial state, none w.r.t. the model; on the CPU 3-4x faster than reverse mode for
-the 1 s grasp and also the faster one in batches; ``docs/benchmarks.md``)."""
+the initial state, none w.r.t. the model; on the CPU 4.3x faster than reverse mode for
+the 1 s grasp (134 vs 578 ms) and also the faster one in batches (8.05 vs 6.21
+gradients/s at N = 16); ``docs/benchmarks.md``)."""
 
 JACOBIAN_STEPS_PER_BATCH = 1024
 """With ``gradient="jacobian"`` under ``vmap`` over ``N`` rollouts, each vectorised Jacobian
@@ -144,8 +145,6 @@ def jacobian_chunk_for_batch(n_rollouts: int) -> int:
     """Steps per vectorised Jacobian batch for a ``vmap`` over ``n_rollouts`` rollouts (the
     ``jacobian_chunk`` of :func:`rollout`): ``JACOBIAN_STEPS_PER_BATCH // n_rollouts``
     capped at the single-rollout default (``adjoint.DEFAULT_CHUNK``), at least 1."""
-    from mjx_finger.adjoint import DEFAULT_CHUNK
-
     return max(1, min(DEFAULT_CHUNK, JACOBIAN_STEPS_PER_BATCH // max(1, int(n_rollouts))))
 
 
@@ -211,7 +210,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     args = (mx, reflex, d0)  # the step's constants (no gradient to them with "jacobian")
     if gradient == "jacobian":
         # qpos apart (it alone drives the kinematics and tendons), every other carry leaf and
-        # the forces in a second forward-mode pass: 1.6x faster than one pass on the CPU
+        # the forces in a second forward-mode pass: 1.4x faster than one pass on the CPU
         groups = ((0,), tuple(range(1, len(carry0) + 1)))
         samples = scan_with_jacobian_vjp(step, args, carry0, forces_n, ks, chunk=jacobian_chunk,
                                          tangent_groups=groups)

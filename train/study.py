@@ -253,7 +253,7 @@ def make_batched_update(setups, vmap: bool = True):
                              description={"base": trace_description(s0.config), "varying": varying_idx})
 
     # Every lane uses the config's gradient rule (default "jacobian", also the faster one in
-    # batches: bench 9.6 vs 6.5 trajectories/s at N = 16); batched lanes keep each
+    # batches: bench 8.05 vs 6.21 trajectories/s at N = 16); batched lanes keep each
     # vectorised Jacobian batch at sim.JACOBIAN_STEPS_PER_BATCH steps (XLA:CPU hung at 4096).
     gradient = s0.config.gradient
     jacobian_chunk = jacobian_chunk_for_batch(len(setups)) if vmap else None
