@@ -147,10 +147,11 @@ def time_calls(fns: dict, repeats: int = 5, warmup: int = 1) -> dict:
 # ---------------------------------------------------------------------------
 # the full-grasp CTRNN problem
 # ---------------------------------------------------------------------------
-def grasp_problem(dt_s: float = 0.001, duration_s: float = 1.0):
+def grasp_problem(dt_s: float = 0.001, duration_s: float = 1.0, refsafe: bool = True):
     """``(m, target, controller, params)``: the grasp target (our MJCF under FP = 10 N)
-    for ``duration_s`` at ``dt_s`` and the thesis CTRNN at its all-ones start."""
-    m = load_model(timestep_s=dt_s)
+    for ``duration_s`` at ``dt_s`` and the thesis CTRNN at its all-ones start
+    (``refsafe``: see ``mjx_finger.model.load_model``)."""
+    m = load_model(timestep_s=dt_s, refsafe=refsafe)
     t = T.times_s(duration_s, dt_s)
     tr = rollout_c(m, T.grasp_forces(t))
     from mjx_finger.losses import Target
@@ -398,16 +399,17 @@ def tip_error_vs_fine(dt_s: float, duration_s: float = 1.0, fine_dt_s: float = 1
     return {"rmse_m": float(np.sqrt(np.mean((a - b) ** 2))), "max_m": float(e.max())}
 
 
-def ctrnn_tip_error_vs_fine(dt_s: float, fine_dt_s: float = 1e-4, duration_s: float = 1.0):
-    """Same, for the CTRNN start's forces (resampled by zero-order hold from 0.1 ms)."""
+def ctrnn_tip_error_vs_fine(dt_s: float, fine_dt_s: float = 1e-4, duration_s: float = 1.0, refsafe: bool = True):
+    """Same, for the CTRNN start's forces (resampled by zero-order hold from 0.1 ms);
+    ``refsafe`` for both models (at 0.1 ms MuJoCo's clamp never acts on this finger)."""
     n_fine = T.n_samples(duration_s, fine_dt_s)
     f_fine = np.asarray(jax.jit(ThesisCTRNN(n_steps=n_fine, dt_s=fine_dt_s).forces)(
         ThesisCTRNN(n_steps=n_fine, dt_s=fine_dt_s).init()))
     ratio = int(round(dt_s / fine_dt_s))
     f_coarse = f_fine[::ratio]
     f_fine_zoh = np.repeat(f_coarse, ratio, axis=0)[:n_fine]
-    coarse = rollout_c(load_model(timestep_s=dt_s), f_coarse)
-    fine = rollout_c(load_model(timestep_s=fine_dt_s), f_fine_zoh)
+    coarse = rollout_c(load_model(timestep_s=dt_s, refsafe=refsafe), f_coarse)
+    fine = rollout_c(load_model(timestep_s=fine_dt_s, refsafe=refsafe), f_fine_zoh)
     a = np.asarray(coarse.tip_xz_m)
     b = np.asarray(fine.tip_xz_m)[::ratio][: len(a)]
     return {"rmse_m": float(np.sqrt(np.mean((a - b) ** 2))), "max_m": float(np.linalg.norm(a - b, axis=1).max())}
@@ -425,8 +427,12 @@ def section_iteration(repeats: int, variants=("pipeline", "jacobian", "remat", "
     # 2 ms step: its own problem (1 s = 501 samples), target from the 2 ms model
     m2, target2, ctrl2, p2 = grasp_problem(dt_s=0.002)
     g2 = jax.jit(jax.value_and_grad(mjx_loss_fn(m2, target2, ctrl2, "jacobian")))
+    # ... and with the joint limits kept at their MJCF stiffness (refsafe off, load_model)
+    m3, target3, ctrl3, p3 = grasp_problem(dt_s=0.002, refsafe=False)
+    g3 = jax.jit(jax.value_and_grad(mjx_loss_fn(m3, target3, ctrl3, "jacobian")))
     calls = {k: (lambda f=f: f(p)) for k, f in fns.items()}
     calls["mjx_jacobian_dt2ms"] = lambda: g2(p2)
+    calls["mjx_jacobian_dt2ms_norefsafe"] = lambda: g3(p3)
     times = time_calls(calls, repeats=repeats)
     ref = times["thesis_reference"]["median_s"]
     values = {k: float(fns[k](p)[0]) for k in fns}
@@ -440,7 +446,8 @@ def section_iteration(repeats: int, variants=("pipeline", "jacobian", "remat", "
         "speedup_vs_thesis": {k: ref / v["median_s"] for k, v in times.items() if k != "thesis_reference"},
     }
     # trajectories for the CTRNN start: MJX (1 ms, 2 ms) vs 0.1 ms, and vs the thesis' model
-    out["tip_error_vs_0.1ms_m"] = {"1ms": ctrnn_tip_error_vs_fine(0.001), "2ms": ctrnn_tip_error_vs_fine(0.002)}
+    out["tip_error_vs_0.1ms_m"] = {"1ms": ctrnn_tip_error_vs_fine(0.001), "2ms": ctrnn_tip_error_vs_fine(0.002),
+                                   "2ms_norefsafe": ctrnn_tip_error_vs_fine(0.002, refsafe=False)}
     f = np.asarray(jax.jit(ctrl.forces)(p))
     mj = rollout_c(m, f)
     params = R.FingerParams.from_mjmodel(m)

@@ -153,6 +153,7 @@ def load_spec(
     moment_arm_scale: Mapping[str | tuple[str, str], float] | None = None,
     max_force_n: Mapping[str, float] | None = None,
     timestep_s: float | None = None,
+    refsafe: bool = True,
     surgery: Sequence[Mapping] = (),
 ) -> mujoco.MjSpec:
     """The finger as an editable ``MjSpec``, with the options of :func:`load_model` applied."""
@@ -167,6 +168,8 @@ def load_spec(
         if not (timestep_s > 0 and math.isfinite(timestep_s)):
             raise ModelError(f"timestep_s must be > 0, got {timestep_s}")
         spec.option.timestep = timestep_s
+    if not refsafe:
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
     if damping_nms:
         _check_keys("joint(s) in damping_nms", damping_nms, C.JOINTS)
         for joint, value in damping_nms.items():
@@ -236,6 +239,12 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         ``{("FP", "MCP"): 0.5}`` (one crossing): multiplies the pulley radius.
       max_force_n: ``{"FS": 20.0}`` upper actuator limits (N).
       timestep_s: the simulation/control step (s), default 0.001.
+      refsafe: MuJoCo's integrator safety (default True): every constraint's solref
+        time constant is raised to at least 2 timesteps.  The joint limits' is 2 ms
+        (``solreflimit``), so from a 1 ms step on the limits get softer than the
+        MJCF says (at 2 ms: 4 ms).  False keeps the MJCF's time constants: a 2 ms
+        step is then 0.37 mm RMSE off the 0.1 ms trajectory instead of 1.45 mm
+        (grasp, the CTRNN's forces; ``docs/benchmarks.md``).
       surgery: tendon modifications, applied last, e.g. ``[{"op": "cut", "tendon": "FS"}]``
         (``mjx_finger.surgery`` lists the operations).
 

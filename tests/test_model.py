@@ -183,3 +183,18 @@ def test_pressing_the_key_mjx_matches_c(finger_mjx):
     np.testing.assert_allclose(tr_c.key_depth_m, depth)  # the Trajectory's key depth is -qpos of the key
     np.testing.assert_allclose(tr_x.key_depth_m, depth, atol=2e-3)
     assert rollout_c(load_model(), forces[:5]).key_depth_m is None
+
+
+def test_refsafe_off_keeps_the_limit_stiffness_at_a_2ms_step():
+    """MuJoCo raises a solref time constant to 2 timesteps; the limits' is 2 ms, so the flag
+    changes nothing at 1 ms and stiffens the limits at 2 ms (MJX reads the same flag)."""
+    from mjx_finger.sim import rollout_c
+
+    forces = np.tile([0.0, 0.0, 40.0, 0.0], (300, 1))  # FP at its maximum: every joint into its limit
+    for dt, same in ((0.001, True), (0.002, False)):
+        tips = [np.asarray(rollout_c(load_model(timestep_s=dt, refsafe=r), forces).tip_xz_m) for r in (True, False)]
+        assert np.array_equal(tips[0], tips[1]) == same, dt
+    m = load_model(timestep_s=0.002, refsafe=False)
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE
+    assert int(mjx.put_model(m).opt.disableflags) & int(mjx.DisableBit.REFSAFE)
+    assert not load_model().opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE

@@ -21,13 +21,16 @@ def parse_args(argv=None):
     ap.add_argument("--steps", type=int, help="maximum optimiser steps (default 100, keystroke 30)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"],
-                    help="lbfgs (default; optax L-BFGS + line search) or adam (clipping + cosine schedule)")
+                    help="lbfgs (default; L-BFGS, host-side line search around one compiled gradient) or adam (optax, clipping + cosine schedule)")
     ap.add_argument("--linesearch", choices=["zoom", "backtracking"],
                     help="L-BFGS line search (default: zoom)")
     ap.add_argument("--linesearch-steps", type=int, default=20, help="most trials per line search (default 20)")
     ap.add_argument("--lr", type=float, help="adam's peak learning rate (default 0.1 spline, 0.05 ctrnn)")
     ap.add_argument("--dt", type=float, default=None, dest="dt_s",
                     help="control/simulation step in s (default: 0.001, keystroke 0.002)")
+    ap.add_argument("--no-refsafe", dest="refsafe", action="store_false",
+                    help="keep the joint limits' MJCF stiffness at steps over 1 ms (MuJoCo's refsafe clamp off; "
+                         "a 2 ms grasp is then 0.37 mm RMSE off a 0.1 ms run instead of 1.45 mm)")
     ap.add_argument("--knots-per-s", type=float, help="spline knots per second (default 40, keystroke 100)")
     ap.add_argument("--init", default="inverse", choices=["inverse", "constant"],
                     help="spline start: inverse (inverse kinematics + dynamics, default) or constant (2 N)")
@@ -68,7 +71,7 @@ def main(argv=None) -> int:
 
     config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=args.loss,
                          steps=args.steps, seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
-                         knots_per_s=args.knots_per_s, reference=args.reference,
+                         refsafe=args.refsafe, knots_per_s=args.knots_per_s, reference=args.reference,
                          curriculum_stages=args.curriculum_stages, init=args.init, tol=args.tol,
                          checkpoint_every=args.checkpoint_every, video=not args.no_video,
                          cache_dir=args.cache_dir, piano_key=args.piano_key,

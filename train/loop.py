@@ -41,18 +41,22 @@ class TrainConfig:
       loss: loss spec (see ``mjx_finger.losses.parse_loss``); default: the task's.
       steps: optimiser steps; None: the task's default (100, keystroke 30).
       seed: PRNG seed.
-      optimizer: lbfgs (optax L-BFGS with a zoom line search; default: these are
-        smooth, deterministic least-squares problems, where it needs ~10x fewer
-        steps than Adam) | adam (gradient clipping, warm-up + cosine schedule).
-      linesearch: lbfgs' line search: "zoom" (strong Wolfe conditions, optax's
-        default) or "backtracking" (Armijo only: each trial is one forward rollout,
-        no gradient, and a rough contact landscape rarely satisfies the curvature
-        condition anyway); None: the task's default (zoom).
+      optimizer: lbfgs (L-BFGS whose direction and line search run on the host around
+        one compiled value-and-gradient, ``train.lbfgs``; default: these are smooth,
+        deterministic least-squares problems, where it needs ~10x fewer steps than
+        Adam) | adam (gradient clipping, warm-up + cosine schedule).
+      linesearch: lbfgs' line search: "zoom" (strong Wolfe conditions) or
+        "backtracking" (Armijo only: a rough contact landscape rarely satisfies the
+        curvature condition anyway); each trial is one value-and-gradient call.
+        None: the task's default (zoom).
       linesearch_steps: most trial steps per line search.
       lr: peak learning rate for adam (warm-up then cosine decay to lr/20).
       clip_norm: global gradient-norm clip (adam).
       dt_s: control and simulation step (s); None: the task's default
         (``mjx_finger.tasks.default_dt_s``: 1 ms, 2 ms for keystroke).
+      refsafe: MuJoCo's constraint time-constant clamp (``load_model(refsafe=)``);
+        False keeps the joint limits at their MJCF stiffness at a 2 ms step (0.37 vs
+        1.45 mm RMSE off a 0.1 ms run, ``docs/benchmarks.md``).
       knots_per_s: spline knots per second (spline controller); None: the task's
         default (40, keystroke 100: its press and release take 0.2-0.3 s).
       init: spline start: "inverse" (default: inverse kinematics/dynamics give the
@@ -102,6 +106,7 @@ class TrainConfig:
     lr: float | None = None
     clip_norm: float = 1.0
     dt_s: float | None = None
+    refsafe: bool = True
     knots_per_s: float | None = None
     init: str = "inverse"
     reference: str | None = None
@@ -178,9 +183,9 @@ def build(config: TrainConfig) -> Setup:
     config.validate()
     dt_s = config.dt_s if config.dt_s is not None else default_dt_s(config.task)
     piano_key = uses_piano_key(config.task, config.piano_key)
-    m = load_model(timestep_s=dt_s, piano_key=piano_key, surgery=config.surgery)
+    m = load_model(timestep_s=dt_s, piano_key=piano_key, surgery=config.surgery, refsafe=config.refsafe)
     # the movement to make is the intact finger's, whatever the surgery did to the model
-    intact = load_model(timestep_s=dt_s, piano_key=piano_key) if config.surgery else m
+    intact = load_model(timestep_s=dt_s, piano_key=piano_key, refsafe=config.refsafe) if config.surgery else m
     task = make_task(config.task, dt_s=dt_s, reference=config.reference, model=intact)
     config = dataclasses.replace(
         config, dt_s=dt_s, piano_key=piano_key,
@@ -214,6 +219,8 @@ def build(config: TrainConfig) -> Setup:
         return metric(tr, target.replace(weight=weight))
 
     if config.optimizer == "lbfgs":
+        # optax's L-BFGS: what the batched study (train/study.py) runs under vmap; a single
+        # run uses the same algorithm with the line search on the host (make_update)
         if config.linesearch == "zoom":
             linesearch = optax.scale_by_zoom_linesearch(max_linesearch_steps=config.linesearch_steps,
                                                         initial_guess_strategy="one")  # optax.lbfgs's own default
@@ -241,19 +248,8 @@ def _dummy_traj(target, with_key: bool = False):
 
 
 def update_fn(setup: Setup):
-    """The optimiser step, not yet jitted: ``(params, opt_state, weight[T]) -> (params,
-    opt_state, loss, grad_norm)``."""
-    if setup.config.optimizer == "lbfgs":
-
-        def update(params, opt_state, weight):
-            value_fn = lambda p: setup.loss_fn(p, weight)  # noqa: E731
-            loss, grads = optax.value_and_grad_from_state(value_fn)(params, state=opt_state)
-            updates, opt_state = setup.optimizer.update(
-                grads, opt_state, params, value=loss, grad=grads, value_fn=value_fn)
-            return optax.apply_updates(params, updates), opt_state, loss, optax.tree.norm(grads)
-
-        return update
-
+    """Adam's optimiser step, not yet jitted: ``(params, opt_state, weight[T]) -> (params,
+    opt_state, loss, grad_norm)``.  (L-BFGS steps run on the host: :func:`make_update`.)"""
     value_and_grad = jax.value_and_grad(setup.loss_fn)
 
     def update(params, opt_state, weight):
@@ -262,6 +258,45 @@ def update_fn(setup: Setup):
         return optax.apply_updates(params, updates), opt_state, loss, optax.tree.norm(grads)
 
     return update
+
+
+def host_lbfgs(config: TrainConfig):
+    """The trainer's L-BFGS (``train.lbfgs``): direction and line search on the host."""
+    from train.lbfgs import HostLBFGS
+
+    return HostLBFGS(memory_size=20, linesearch=config.linesearch, max_linesearch_steps=config.linesearch_steps)
+
+
+class HostLBFGSUpdate:
+    """``update(params, opt_state, weight) -> (params, opt_state, loss, grad_norm)`` for
+    L-BFGS: one stored, jitted ``value_and_grad(loss)`` (``train.traced``) called by
+    the host-side line search of :class:`train.lbfgs.HostLBFGS`.  ``status`` as
+    :class:`train.traced.LazyCachedJit`'s."""
+
+    def __init__(self, setup: Setup):
+        from train.traced import LazyCachedJit
+
+        self.lbfgs = host_lbfgs(setup.config)
+        description = dict(trace_description(setup.config), part="value_and_grad")
+        for k in ("optimizer", "linesearch", "linesearch_steps", "lr", "clip_norm", "curriculum_stages", "steps"):
+            description.pop(k, None)  # the loss and its gradient do not depend on the optimiser
+        self._value_and_grad = LazyCachedJit(jax.value_and_grad(setup.loss_fn), name=f"grad-{setup.config.task}",
+                                             description=description, cache_dir=setup.config.cache_dir)
+
+    @property
+    def status(self):
+        return self._value_and_grad.status
+
+    def __call__(self, params, opt_state, weight):
+        vg = lambda p: self._value_and_grad(p, weight)  # noqa: E731
+        return self.lbfgs.step(vg, params, opt_state)
+
+
+def init_opt_state(setup: Setup, params):
+    """The optimiser's state at ``params`` (host L-BFGS: a dict of numpy arrays)."""
+    if setup.config.optimizer == "lbfgs":
+        return host_lbfgs(setup.config).init(params)
+    return _strong(setup.optimizer.init(params))
 
 
 TRACE_IRRELEVANT = ("out", "video", "cache_dir", "checkpoint_every", "tol", "stall_rtol")
@@ -282,7 +317,9 @@ def trace_description(config: TrainConfig) -> dict:
 
 
 def make_update(setup: Setup):
-    """The jitted optimiser step (see :func:`update_fn`), traced at its first call.
+    """The optimiser step ``(params, opt_state, weight[T]) -> (params, opt_state, loss,
+    grad_norm)``: for L-BFGS a :class:`HostLBFGSUpdate`, for Adam the jitted
+    :func:`update_fn`; either is traced at its first call.
 
     With a cache folder in the config the traced step is stored there
     (``train.traced``): a later process with the same configuration and source skips
@@ -291,6 +328,8 @@ def make_update(setup: Setup):
     """
     from train.traced import LazyCachedJit
 
+    if setup.config.optimizer == "lbfgs":
+        return HostLBFGSUpdate(setup)
     return LazyCachedJit(update_fn(setup), name=f"update-{setup.config.task}",
                          description=trace_description(setup.config), cache_dir=setup.config.cache_dir)
 
@@ -409,12 +448,12 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
             raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
                                 "configuration (task, controller, loss, seed, lr ...); use another --out")
         params = _strong(state["params"])
-        opt_state = _strong(state["opt_state"])
+        opt_state = state["opt_state"] if config.optimizer == "lbfgs" else _strong(state["opt_state"])
         start, losses, wall_before = int(state["step"]), [float(x) for x in state["losses"]], float(state["wall_s"])
         best = (float(state["best_loss"]), _strong(state["best_params"]))
     else:
         params = _strong(initial_params(setup))
-        opt_state = _strong(setup.optimizer.init(params))
+        opt_state = init_opt_state(setup, params)
         start, losses, wall_before = 0, [], 0.0
         best = (math.inf, params)
 
@@ -437,7 +476,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         for step in range(start, config.steps):
             stage = stage_of(step)
             if step > 0 and stage != stage_of(step - 1):
-                opt_state = _strong(setup.optimizer.init(params))  # new objective: restart the optimiser
+                opt_state = init_opt_state(setup, params)  # new objective: restart the optimiser
                 best = (math.inf, params)  # losses of different stages are not comparable
             t0 = time.perf_counter()
             new_params, new_opt_state, loss, gnorm = update(params, opt_state, stage_weight(stage))
