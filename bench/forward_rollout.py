@@ -131,23 +131,30 @@ def section_mjx_forward(sizes, repeats, budget_s) -> dict:
     return out
 
 
-def section_mjx_grad(sizes, repeats, budget_s, variant="remat") -> dict:
+def section_mjx_grad(sizes, repeats, budget_s, variant="remat", chunk="auto") -> dict:
+    """Batched gradients; with ``variant="jacobian"`` the Jacobian batches hold ``chunk``
+    steps of every rollout (``"auto"``: ``sim.jacobian_chunk_for_batch(N)``, the CPU-safe
+    rule a batched study uses)."""
+    from mjx_finger.sim import jacobian_chunk_for_batch
+
     m, target, ctrl, p = G.grasp_problem()
-    loss = G.mjx_loss_fn(m, target, ctrl, variant)
-    bvg = jax.jit(jax.vmap(jax.value_and_grad(loss)))
-    out = {"variant": variant, "batched": {}}
+    out = {"variant": variant, "chunk": chunk, "batched": {}}
     t_start = time.perf_counter()
     for n in sizes:
         if time.perf_counter() - t_start > budget_s:
             out["batched"][str(n)] = {"skipped": "time budget"}
             continue
         pb = G.perturbed_params(p, n)
+        c = None
+        if variant == "jacobian":
+            c = jacobian_chunk_for_batch(n) if chunk == "auto" else int(chunk)
+        bvg = jax.jit(jax.vmap(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, variant, c))))
         try:
             t = G.time_calls({"b": lambda: bvg(pb)}, repeats=max(3, repeats // 2))["b"]
         except Exception as err:  # noqa: BLE001
             out["batched"][str(n)] = {"error": f"{type(err).__name__}: {str(err)[:200]}"}
             break
-        out["batched"][str(n)] = {"median_s": t["median_s"], "first_s": t["first_s"],
+        out["batched"][str(n)] = {"median_s": t["median_s"], "first_s": t["first_s"], "jacobian_chunk": c,
                                   "rollouts_per_s": n / t["median_s"]}
         print(f"  MJX gradient N={n}: {n / t['median_s']:.3g} rollouts/s "
               f"({t['median_s'] * 1e3:.1f} ms, first {t['first_s']:.1f} s)", flush=True)
@@ -160,7 +167,9 @@ def main(argv=None):
     ap.add_argument("--c-sizes", default=None, help="batch sizes for mujoco.rollout (default: --sizes)")
     ap.add_argument("--grad", action="store_true", help="also batched gradients")
     ap.add_argument("--grad-sizes", default="1,16,256")
-    ap.add_argument("--grad-variant", default="remat")
+    ap.add_argument("--grad-variant", default="remat", help="remat | jacobian | pipeline | fwdjac ...")
+    ap.add_argument("--grad-chunk", default="auto",
+                    help="jacobian variant: steps per Jacobian batch (auto: sim.jacobian_chunk_for_batch)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=G.n_cores())
     ap.add_argument("--time-budget", type=float, default=400.0, help="seconds per MJX sweep")
@@ -185,7 +194,7 @@ def main(argv=None):
     if args.grad:
         print("== MJX batched gradient", flush=True)
         res["mjx_grad"] = section_mjx_grad([int(x) for x in args.grad_sizes.split(",")], args.repeats,
-                                           args.time_budget, args.grad_variant)
+                                           args.time_budget, args.grad_variant, args.grad_chunk)
     write_json(out, res)
     print(f"wrote {out}")
     return res

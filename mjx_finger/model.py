@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+import warnings
 from collections.abc import Mapping, Sequence
 
 import mujoco
@@ -170,6 +171,13 @@ def load_spec(
         spec.option.timestep = timestep_s
     if not refsafe:
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
+        step = spec.option.timestep
+        soft = {j.name: float(j.solref_limit[0]) for j in spec.joints if 0 < j.solref_limit[0] < step}
+        if soft:
+            warnings.warn(f"refsafe=False with joint-limit time constants {soft} (s) below the timestep {step} s: "
+                          "the limits may go unstable (a 5 ms grasp: 21.8 mm RMSE off a 0.1 ms run, 11.9 mm with "
+                          "refsafe); use a timestep no longer than the time constant or keep refsafe=True",
+                          stacklevel=3)
     if damping_nms:
         _check_keys("joint(s) in damping_nms", damping_nms, C.JOINTS)
         for joint, value in damping_nms.items():
@@ -244,7 +252,8 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         (``solreflimit``), so from a 1 ms step on the limits get softer than the
         MJCF says (at 2 ms: 4 ms).  False keeps the MJCF's time constants: a 2 ms
         step is then 0.37 mm RMSE off the 0.1 ms trajectory instead of 1.45 mm
-        (grasp, the CTRNN's forces; ``docs/benchmarks.md``).
+        (grasp, the CTRNN's forces; ``docs/benchmarks.md``).  A step longer than a
+        time constant (5 ms) makes it worse (21.8 vs 11.9 mm) and warns.
       surgery: tendon modifications, applied last, e.g. ``[{"op": "cut", "tendon": "FS"}]``
         (``mjx_finger.surgery`` lists the operations).
 

@@ -138,14 +138,22 @@ JACOBIAN_STEPS_PER_BATCH = 1024
 """With ``gradient="jacobian"`` under ``vmap`` over ``N`` rollouts, each vectorised Jacobian
 batch holds ``N x jacobian_chunk`` steps; XLA:CPU was seen to hang (all threads parked)
 at 4096 (N = 64, chunk 64) and runs at 1024-2048.  :func:`jacobian_chunk_for_batch`
-keeps the product at this many."""
+keeps the product at this many on the CPU."""
+
+JACOBIAN_STEPS_PER_BATCH_ACCELERATOR = 8192
+"""The same on a GPU/TPU, where wide batches pay: on an H100 at N = 1024 chunks of 8
+(8192 steps) gave 872 gradients/s against 427 with chunks of 1 (``docs/benchmarks.md``)."""
 
 
-def jacobian_chunk_for_batch(n_rollouts: int) -> int:
+def jacobian_chunk_for_batch(n_rollouts: int, backend: str | None = None) -> int:
     """Steps per vectorised Jacobian batch for a ``vmap`` over ``n_rollouts`` rollouts (the
-    ``jacobian_chunk`` of :func:`rollout`): ``JACOBIAN_STEPS_PER_BATCH // n_rollouts``
-    capped at the single-rollout default (``adjoint.DEFAULT_CHUNK``), at least 1."""
-    return max(1, min(DEFAULT_CHUNK, JACOBIAN_STEPS_PER_BATCH // max(1, int(n_rollouts))))
+    ``jacobian_chunk`` of :func:`rollout`): :data:`JACOBIAN_STEPS_PER_BATCH` (CPU) or
+    :data:`JACOBIAN_STEPS_PER_BATCH_ACCELERATOR` (``backend`` other than ``"cpu"``;
+    None: JAX's default backend) divided by ``n_rollouts``, capped at the
+    single-rollout default (``adjoint.DEFAULT_CHUNK``), at least 1."""
+    backend = jax.default_backend() if backend is None else backend
+    steps = JACOBIAN_STEPS_PER_BATCH if backend == "cpu" else JACOBIAN_STEPS_PER_BATCH_ACCELERATOR
+    return max(1, min(DEFAULT_CHUNK, steps // max(1, int(n_rollouts))))
 
 
 def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=None,

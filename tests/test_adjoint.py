@@ -46,3 +46,14 @@ def test_tangent_groups_must_cover_each_input_once():
     carry0 = (jnp.zeros(2), jnp.zeros(2), jnp.zeros(1))
     with pytest.raises(ValueError, match="exactly once"):
         scan_with_jacobian_vjp(_step, (jnp.array(0.7),), carry0, us, jnp.arange(3), tangent_groups=((0,), (1, 2)))
+
+
+def test_jacobian_chunk_for_batch_bounds_the_batch_per_backend():
+    from mjx_finger.sim import (DEFAULT_CHUNK, JACOBIAN_STEPS_PER_BATCH, JACOBIAN_STEPS_PER_BATCH_ACCELERATOR,
+                                jacobian_chunk_for_batch)
+
+    assert jacobian_chunk_for_batch(1, "cpu") == DEFAULT_CHUNK  # a single rollout keeps its default
+    assert jacobian_chunk_for_batch(64, "cpu") == JACOBIAN_STEPS_PER_BATCH // 64 == 16  # XLA:CPU hung at 4096
+    assert jacobian_chunk_for_batch(10**6, "cpu") == 1
+    assert jacobian_chunk_for_batch(1024, "gpu") == JACOBIAN_STEPS_PER_BATCH_ACCELERATOR // 1024 == 8
+    assert jacobian_chunk_for_batch(16) == jacobian_chunk_for_batch(16, jax.default_backend())

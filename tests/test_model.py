@@ -198,3 +198,5 @@ def test_refsafe_off_keeps_the_limit_stiffness_at_a_2ms_step():
     assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE
     assert int(mjx.put_model(m).opt.disableflags) & int(mjx.DisableBit.REFSAFE)
     assert not load_model().opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE
+    with pytest.warns(UserWarning, match="below the timestep 0.005 s"):
+        load_model(timestep_s=0.005, refsafe=False)  # a step longer than the limits' time constant
