@@ -38,7 +38,7 @@ BACKTRACK_FACTOR = 0.8
 class HostLBFGS:
     """optax's L-BFGS (``optax.lbfgs``: memory, first-step scaling, zoom line search)
     with the line search on the host, evaluated by ``value_and_grad(params) -> (loss,
-    grads)``; or Armijo backtracking.  One safeguard optax lacks: a curvature pair
+    grads)``; or Armijo backtracking.  Two safeguards optax lacks: a curvature pair
     with ``s . y <= 0`` (only after a line search that ended without the Wolfe
     conditions) is not stored, and a direction that is not a descent direction
     restarts from the scaled gradient.
