@@ -133,10 +133,8 @@ def section_mjx_forward(sizes, repeats, budget_s) -> dict:
 
 def section_mjx_grad(sizes, repeats, budget_s, variant="remat", chunk="auto") -> dict:
     """Batched gradients; with ``variant="jacobian"`` the Jacobian batches hold ``chunk``
-    steps of every rollout (``"auto"``: ``sim.jacobian_chunk_for_batch(N)``, the CPU-safe
+    steps of every rollout (``"auto"``: ``sim.jacobian_chunk_for_batch(N)``, the
     rule a batched study uses)."""
-    from mjx_finger.sim import jacobian_chunk_for_batch
-
     m, target, ctrl, p = G.grasp_problem()
     out = {"variant": variant, "chunk": chunk, "batched": {}}
     t_start = time.perf_counter()
@@ -145,10 +143,7 @@ def section_mjx_grad(sizes, repeats, budget_s, variant="remat", chunk="auto") ->
             out["batched"][str(n)] = {"skipped": "time budget"}
             continue
         pb = G.perturbed_params(p, n)
-        c = None
-        if variant == "jacobian":
-            c = jacobian_chunk_for_batch(n) if chunk == "auto" else int(chunk)
-        bvg = jax.jit(jax.vmap(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, variant, c))))
+        bvg, c = G.batched_value_and_grad(m, target, ctrl, variant, n, chunk)
         try:
             t = G.time_calls({"b": lambda: bvg(pb)}, repeats=max(3, repeats // 2))["b"]
         except Exception as err:  # noqa: BLE001

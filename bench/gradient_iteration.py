@@ -265,6 +265,16 @@ def angle_loss_from_state(q, qd, target, qadr, vadr):
     return jnp.sqrt(jnp.mean(err**2))
 
 
+def batched_value_and_grad(m, target, ctrl, variant: str, n: int, chunk="auto"):
+    """``(jit(vmap(value_and_grad(loss))), jacobian_chunk)`` for a batch of ``n`` parameter
+    sets; the ``jacobian`` rule's chunk is ``chunk`` or, ``"auto"``,
+    ``sim.jacobian_chunk_for_batch(n)`` (what a batched study uses); None for other rules."""
+    c = None
+    if variant == "jacobian":
+        c = jacobian_chunk_for_batch(n) if chunk == "auto" else int(chunk)
+    return jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, variant, c)))), c
+
+
 def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline", jacobian_chunk: int | None = None):
     """``params -> loss``.  ``pipeline``: ``sim.rollout`` differentiated in reverse mode;
     ``jacobian``: ``sim.rollout(..., gradient="jacobian")`` (what ``python -m train`` runs:
@@ -506,8 +516,7 @@ def section_peer(repeats: int, batch_sizes) -> dict:
         if n <= 16:
             rules["batched_reverse"] = "pipeline"
         for key, variant in rules.items():
-            chunk = jacobian_chunk_for_batch(n) if variant == "jacobian" else None
-            bvg = jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, variant, chunk))))
+            bvg, chunk = batched_value_and_grad(m, target, ctrl, variant, n)
             t = time_calls({"b": lambda: bvg(pb)}, repeats=max(3, repeats // 2))["b"]
             out[key][str(n)] = {"median_s": t["median_s"], "first_s": t["first_s"], "jacobian_chunk": chunk,
                                 "traj_per_s": n / t["median_s"],

@@ -32,10 +32,7 @@ def test_minimises_rosenbrock(linesearch):
     opt = HostLBFGS(memory_size=10, linesearch=linesearch)
     params, state, losses = _run(opt, {"x": -jnp.ones(6)}, 15)
     assert state["size"] == 10  # the memory fills and then stays at memory_size
-    state, more = opt.init(params), []
-    for _ in range(400 if linesearch == "zoom" else 2000):
-        params, state, loss, _ = opt.step(VG, params, state)
-        more.append(loss)
+    params, _, more = _run(opt, params, 400 if linesearch == "zoom" else 2000)  # a fresh state
     np.testing.assert_allclose(np.asarray(params["x"]), 1.0, atol=1e-4)
     losses += more
     assert all(b <= a + 1e-12 for a, b in zip(losses, losses[1:])), "the loss went up"

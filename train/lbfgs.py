@@ -84,17 +84,20 @@ class HostLBFGS:
             loss, grads = value_and_grad(unravel(jnp.asarray(x, dtype=dtype)))
             return float(loss), np.asarray(ravel_pytree(grads)[0], dtype=np.float64)
 
+        def settle(value, grad):
+            """The state at the step's end point: its loss and gradient, the calls counted."""
+            state.update(value=value, grad=grad, evals=int(state["evals"]) + evals[0])
+            return state
+
         if state["value"] is None or state["grad"] is None:
             f0, g0 = evaluate(x0)
         else:
             f0, g0 = float(state["value"]), state["grad"]
         gnorm = float(np.linalg.norm(g0))
         if not (math.isfinite(f0) and math.isfinite(gnorm)):
-            state.update(value=None, grad=None, evals=int(state["evals"]) + evals[0])
-            return params, state, f0, gnorm
+            return params, settle(None, None), f0, gnorm
         if gnorm == 0.0:  # a stationary point: nothing to do
-            state.update(value=f0, grad=g0, evals=int(state["evals"]) + evals[0])
-            return params, state, f0, gnorm
+            return params, settle(f0, g0), f0, gnorm
 
         d = self.direction(state, g0)
         slope = -float(g0 @ d)
@@ -104,12 +107,10 @@ class HostLBFGS:
         search = zoom if self.linesearch == "zoom" else backtracking
         alpha, f1, g1 = search(lambda a: _along(evaluate, x0, d, a), f0, slope, self.max_linesearch_steps, g0=g0)
         if alpha == 0.0:  # no finite trial: stay
-            state.update(value=f0, grad=g0, evals=int(state["evals"]) + evals[0])
-            return params, state, f0, gnorm
+            return params, settle(f0, g0), f0, gnorm
         x1 = x0 - alpha * d
         self._remember(state, x1 - x0, g1 - g0)
-        state.update(value=f1, grad=g1, evals=int(state["evals"]) + evals[0])
-        return unravel(jnp.asarray(x1, dtype=dtype)), state, f0, gnorm
+        return unravel(jnp.asarray(x1, dtype=dtype)), settle(f1, g1), f0, gnorm
 
     def direction(self, state: dict, g: np.ndarray) -> np.ndarray:
         """``H g`` by the two-loop recursion; with no pairs, ``g`` scaled to norm <= 1
