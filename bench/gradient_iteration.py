@@ -42,6 +42,21 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+
+def _host_devices_from_argv(argv) -> int:
+    """``--host-devices N`` must act before JAX starts: XLA:CPU splits into ``N`` devices."""
+    for i, a in enumerate(argv):
+        if a == "--host-devices" and i + 1 < len(argv):
+            return int(argv[i + 1])
+        if a.startswith("--host-devices="):
+            return int(a.split("=", 1)[1])
+    return 1
+
+
+if __name__ == "__main__" and _host_devices_from_argv(sys.argv) > 1:
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count="
+                               f"{_host_devices_from_argv(sys.argv)}").strip()
+
 import mjx_finger  # noqa: E402,F401  (float64 unless MJX_FINGER_X64=0)
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -273,6 +288,21 @@ def batched_value_and_grad(m, target, ctrl, variant: str, n: int, chunk="auto"):
     if variant == "jacobian":
         c = jacobian_chunk_for_batch(n) if chunk == "auto" else int(chunk)
     return jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, variant, c)))), c
+
+
+def sharded_batched_value_and_grad(m, target, ctrl, n: int, mesh):
+    """The ``jacobian`` rule's batched value-and-gradient with the batch of ``n`` split over
+    ``mesh`` (each device runs ``n / devices`` lanes, chunked by the rule for its share):
+    ``(fn, place, chunk)``, ``place(params_batch)`` puts the inputs on the mesh."""
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    share = n // mesh.size
+    if share * mesh.size != n:
+        raise ValueError(f"batch {n} does not split over {mesh.size} devices")
+    chunk = jacobian_chunk_for_batch(share)
+    spec = NamedSharding(mesh, PartitionSpec(mesh.axis_names[0]))
+    fn = jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, "jacobian", chunk))), out_shardings=spec)
+    return fn, (lambda pb: jax.device_put(pb, spec)), chunk
 
 
 def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline", jacobian_chunk: int | None = None):
@@ -510,6 +540,7 @@ def section_peer(repeats: int, batch_sizes) -> dict:
            "batched_reverse": {}}
     # batched MJX gradients (vmap over parameter sets) on this machine: the jacobian rule (what
     # a batched study runs), reverse mode for comparison up to N = 16
+    one_device = {}  # the unsplit batch's (values, gradients), to check the split one against
     for n in batch_sizes:
         pb = perturbed_params(p, n)
         rules = {"batched": "jacobian"}
@@ -518,10 +549,38 @@ def section_peer(repeats: int, batch_sizes) -> dict:
         for key, variant in rules.items():
             bvg, chunk = batched_value_and_grad(m, target, ctrl, variant, n)
             t = time_calls({"b": lambda: bvg(pb)}, repeats=max(3, repeats // 2))["b"]
+            if key == "batched":
+                one_device[n] = bvg(pb)
             out[key][str(n)] = {"median_s": t["median_s"], "first_s": t["first_s"], "jacobian_chunk": chunk,
                                 "traj_per_s": n / t["median_s"],
                                 "vs_c_peer": (n / t["median_s"]) / out["c_peer_traj_per_s"]}
             print(f"  batched MJX gradient ({variant}) N={n}: {n / t['median_s']:.1f} traj/s", flush=True)
+    if jax.device_count() > 1:
+        # the same rule with the batch split over the devices (on the CPU: --host-devices N,
+        # one XLA:CPU device per core, data parallelism instead of XLA's intra-op threads)
+        from mjx_finger.parallel import device_mesh
+
+        mesh = device_mesh()
+        out["batched_sharded"] = {}
+        for n in batch_sizes:
+            if n % mesh.size:
+                continue
+            pb = perturbed_params(p, n)
+            fn, place, chunk = sharded_batched_value_and_grad(m, target, ctrl, n, mesh)
+            pbs = place(pb)
+            # interleaved with the C peer (ABAB...), so that the VM's load swings hit both alike
+            tt = time_calls({"b": lambda: fn(pbs), "c": lambda: peer.value_and_grad(p)[0]}, repeats=repeats)
+            t, c_same_run = tt["b"], 1.0 / tt["c"]["median_s"]
+            v_split, g_split = fn(pbs)
+            v_one, g_one = one_device[n]
+            out["batched_sharded"][str(n)] = {
+                "max_abs_value_diff_vs_one_device": float(jnp.max(jnp.abs(v_split - v_one))),
+                "grad_rel_err_vs_one_device": tree_rel_err(g_one, g_split),
+                "median_s": t["median_s"], "first_s": t["first_s"], "devices": mesh.size, "jacobian_chunk": chunk,
+                "traj_per_s": n / t["median_s"], "c_peer_traj_per_s_interleaved": c_same_run,
+                "vs_c_peer": (n / t["median_s"]) / c_same_run}
+            print(f"  batched MJX gradient (jacobian, {mesh.size} devices) N={n}: {n / t['median_s']:.1f} traj/s, "
+                  f"C peer interleaved {c_same_run:.1f}/s: {out['batched_sharded'][str(n)]['vs_c_peer']:.2f}x", flush=True)
     return out
 
 
@@ -551,9 +610,13 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--batch-sizes", default="1,4,16,64")
     ap.add_argument("--out", help="JSON file (default bench/results/gradient_<machine>.json)")
+    ap.add_argument("--host-devices", type=int, default=1,
+                    help="split XLA:CPU into N devices (set before JAX starts; the peer section then also "
+                         "times the batch split over them, one device per core)")
     args = ap.parse_args(argv)
     info = machine_info()
-    res = {"machine": info, "note": NOTE_CPU, "command": " ".join(["python", *sys.argv])}
+    res = {"machine": info, "note": NOTE_CPU, "command": " ".join(["python", *sys.argv]),
+           "jax_devices": [str(d) for d in jax.devices()]}
     for s in args.sections.split(","):
         t0 = time.perf_counter()
         print(f"== {s}", flush=True)

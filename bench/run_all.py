@@ -102,6 +102,9 @@ def tables(res: dict) -> str:
             for n, b in sorted(pe.get(key, {}).items(), key=lambda kv: int(kv[0])):
                 lines.append(f"| MJX vmap N={n} ({default}) | {_ms(b['median_s'])} per batch | {b['traj_per_s']:.2f} "
                              f"({b['vs_c_peer']:.2f}x the C peer) |")
+        for n, b in sorted(pe.get("batched_sharded", {}).items(), key=lambda kv: int(kv[0])):
+            lines.append(f"| MJX vmap N={n} (jacobian, split over {b['devices']} devices) | {_ms(b['median_s'])} per batch "
+                         f"| {b['traj_per_s']:.2f} ({b['vs_c_peer']:.2f}x the C peer timed alongside) |")
         lines += ["", "Gradient agreement C peer vs MJX reverse mode (relative error, 4 parameter sets): "
                   + ", ".join(f"{x:.1e}" for x in pe["grad_rel_err"])]
         if "grad_rel_err_jacobian" in pe:

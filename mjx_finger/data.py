@@ -198,3 +198,82 @@ def tip_errors(sim_xz_m, ref_xz_m) -> dict:
 def tip_rmse_m(sim_xz_m, ref_xz_m) -> float:
     """``sqrt(mean((ref - sim)**2))`` over both coordinates (m)."""
     return tip_errors(sim_xz_m, ref_xz_m)["rmse_m"]
+
+
+# --------------------------------------------------------------------------- time-free path metric
+#
+# The measured paths are not in time order: their rows are sorted by x (the digitiser
+# read the scatter plot of the thesis' Fig. 5.2-5.4 from left to right), so the
+# flexion and the return leg of one movement are interleaved (the zig-zag between two
+# branches in ``grasp``) and the index-aligned comparison pairs time ``t`` with the
+# ``t / 5 s`` quantile of x.  :func:`path_errors` compares shapes instead: it ignores
+# the order of the measured points.
+
+def x_sorted_fraction(ref_xz_m) -> float:
+    """Fraction of consecutive measured rows whose x does not increase (1.0: sorted by x).
+
+    A movement that flexes and comes back has x falling, then rising: about half its
+    steps would increase x.  The three recordings give 0.97 / 0.89 / 0.85."""
+    x = np.asarray(ref_xz_m, dtype=np.float64)[:, 0]
+    return float(np.mean(np.diff(x) <= 0.0))
+
+
+def _point_to_polyline_sq(points, poly, seg_mask, xp):
+    """``[N]`` squared distance of each point ``[N, 2]`` to the polyline ``[M, 2]``; segment
+    ``j`` (``poly[j] -> poly[j + 1]``) counts where ``seg_mask[j]`` (``[M - 1]``) is true."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    ap = points[:, None, :] - a[None, :, :]
+    t = xp.clip(xp.sum(ap * ab[None], axis=-1) / (xp.sum(ab * ab, axis=-1)[None] + 1e-18), 0.0, 1.0)
+    d2 = xp.sum((ap - t[..., None] * ab[None]) ** 2, axis=-1)
+    return xp.min(xp.where(seg_mask[None, :], d2, xp.inf), axis=1)
+
+
+def path_errors_sq(sim_path_xz_m, ref_xz_m, sim_mask=None, ref_mask=None):
+    """``(ref_to_sim_ms, sim_to_ref_ms)`` in m^2: the time-free halves of :func:`path_errors`.
+
+    ``ref_to_sim``: mean over the measured points of the squared distance to the simulated
+    polyline; ``sim_to_ref``: mean over the simulated samples of the squared distance to
+    the nearest measured point.  Optional boolean masks (``[M]``, ``[N]``) drop padded
+    rows.  Works on numpy and JAX arrays (differentiable in the simulated path almost
+    everywhere: each distance follows its nearest segment or point)."""
+    xp = np
+    try:
+        import jax
+
+        if isinstance(sim_path_xz_m, jax.Array) or isinstance(ref_xz_m, jax.Array):
+            import jax.numpy as xp
+    except ImportError:  # pragma: no cover - jax is a dependency
+        pass
+    sim = xp.asarray(sim_path_xz_m)
+    ref = xp.asarray(ref_xz_m)
+    sm = xp.ones(sim.shape[0], dtype=bool) if sim_mask is None else xp.asarray(sim_mask, dtype=bool)
+    rm = xp.ones(ref.shape[0], dtype=bool) if ref_mask is None else xp.asarray(ref_mask, dtype=bool)
+    d_ref = _point_to_polyline_sq(ref, sim, sm[:-1] & sm[1:], xp)
+    d_sim = xp.min(xp.where(rm[None, :], xp.sum((sim[:, None, :] - ref[None, :, :]) ** 2, axis=-1), xp.inf), axis=1)
+    ref_ms = xp.sum(xp.where(rm, d_ref, 0.0)) / xp.sum(rm)
+    sim_ms = xp.sum(xp.where(sm, d_sim, 0.0)) / xp.sum(sm)
+    return ref_ms, sim_ms
+
+
+def path_errors(sim_path_xz_m, ref_xz_m) -> dict:
+    """Time-free fingertip error between a simulated path and the measured points (m).
+
+    ``sim_path_xz_m``: ``[M, 2]`` simulated tip in time order (e.g. at the data rows);
+    ``ref_xz_m``: ``[N, 2]`` measured points in any order.  Returns
+
+    * ``path_rmse_m = sqrt((ref_to_sim_ms + sim_to_ref_ms) / 2)``: a symmetric RMS
+      distance between the two paths (0 iff every measured point lies on the simulated
+      path and every simulated sample on a measured point);
+    * ``path_ref_to_sim_rms_m``: each measured point to the simulated polyline (a path
+      that covers too little scores high here);
+    * ``path_sim_to_ref_rms_m``: each simulated sample to its nearest measured point (a
+      path that strays or overshoots scores high here).
+    """
+    sim = np.asarray(sim_path_xz_m, dtype=np.float64)
+    ref = np.asarray(ref_xz_m, dtype=np.float64)
+    if sim.ndim != 2 or sim.shape[1] != 2 or ref.ndim != 2 or ref.shape[1] != 2 or len(sim) < 2 or len(ref) < 1:
+        raise DataError(f"paths must be [M >= 2, 2] and [N >= 1, 2] (x, z); got {sim.shape} and {ref.shape}")
+    a, b = path_errors_sq(sim, ref)
+    return {"path_rmse_m": float(np.sqrt((a + b) / 2)), "path_ref_to_sim_rms_m": float(np.sqrt(a)),
+            "path_sim_to_ref_rms_m": float(np.sqrt(b))}

@@ -2,9 +2,11 @@
 
 ``python -m mjx_finger.replay DATA_FOLDER [--model MJCF | --params FILE] [--json] [--out DIR]``
 
-Prints the fingertip RMSE (the data README's definition, m) and the mean
-Euclidean error against the measured path; ``--json`` prints an object with
-``rmse_m``, ``mean_error_m`` and more; ``--out DIR`` writes ``tip_path.png``
+Prints the fingertip RMSE (the data README's definition, m), the mean
+Euclidean error against the measured path and the time-free path error
+(:func:`mjx_finger.data.path_errors`: the measured rows are sorted by x, not by
+time); ``--json`` prints an object with ``rmse_m``, ``mean_error_m``,
+``path_rmse_m`` and more; ``--out DIR`` writes ``tip_path.png``
 (simulated vs measured fingertip), ``video.mp4`` (the finger with the measured
 path as a ghost trace), ``trajectory.npz`` and ``replay.json``.  Without
 ``--model``/``--params`` the identified model the repo ships
@@ -84,7 +86,9 @@ def drive(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None):
 
 def replay(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None) -> dict:
     """Replay with C MuJoCo; ``{"traj": full-rate Trajectory, "tip_xz_m": [N, 2] at the data rows,
-    "errors": {rmse_m, mean_error_m, max_error_m}, "model": the model at the replay step}``."""
+    "errors": {rmse_m, mean_error_m, max_error_m (index-aligned), path_rmse_m, path_ref_to_sim_rms_m,
+    path_sim_to_ref_rms_m (time-free, :func:`mjx_finger.data.path_errors`)}, "model": the model at the
+    replay step}``."""
     from mjx_finger.sim import rollout_c
     from mjx_finger.sysid import sheath_hook_c
 
@@ -92,7 +96,8 @@ def replay(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None) -> dic
     mm, f, qpos0, qvel0 = drive(m, rec, n_sub)
     tr = rollout_c(mm, f, qpos0, qvel0, reflex=sheath_hook_c(mm, f))
     tip = np.asarray(tr.tip_xz_m)[n_sub::n_sub][: rec.n]
-    return {"traj": tr, "tip_xz_m": tip, "errors": D.tip_errors(tip, rec.tip_xz_m), "model": mm}
+    errors = {**D.tip_errors(tip, rec.tip_xz_m), **D.path_errors(tip, rec.tip_xz_m)}
+    return {"traj": tr, "tip_xz_m": tip, "errors": errors, "model": mm}
 
 
 def _write_outputs(out: pathlib.Path, res: dict, rec: D.Recording, label: str, video: bool) -> dict:
@@ -106,8 +111,8 @@ def _write_outputs(out: pathlib.Path, res: dict, rec: D.Recording, label: str, v
     e = res["errors"]
     files["plot"] = str(plot_trajectory(
         tr, out / "tip_path.png", reference=ref,
-        title=f"{rec.name}: {label}\nRMSE {e['rmse_m'] * 1000:.1f} mm, mean error {e['mean_error_m'] * 1000:.1f} mm "
-              f"(dashed: measured)"))
+        title=f"{rec.name}: {label}\nRMSE {e['rmse_m'] * 1000:.1f} mm, mean error {e['mean_error_m'] * 1000:.1f} mm, "
+              f"time-free path error {e['path_rmse_m'] * 1000:.1f} mm (dashed: measured)"))
     tr.save_npz(out / "trajectory.npz")
     files["trajectory"] = str(out / "trajectory.npz")
     if video:
@@ -172,7 +177,8 @@ def main(argv=None) -> int:
         print(json.dumps(result, indent=2))
     else:
         print(f"{rec.name} ({rec.n} rows) on {label}: fingertip RMSE {e['rmse_m']:.4f} m, "
-              f"mean error {e['mean_error_m']:.4f} m, max {e['max_error_m']:.4f} m")
+              f"mean error {e['mean_error_m']:.4f} m, max {e['max_error_m']:.4f} m; "
+              f"time-free path error {e['path_rmse_m']:.4f} m")
         if args.out:
             print(f"wrote {', '.join(v for v in result['files'].values() if v)}")
     return 0

@@ -627,6 +627,13 @@ class FitConfig:
     """Parameter names held at their start value (exactly; no gradient)."""
     timed: bool = False
     """Forces at their own sorted time stamps (:func:`timed_force_rows`) instead of ``(j + 1) dt``."""
+    metric: str = "index"
+    """The tip term of the loss: ``"index"`` (the data README's index-aligned MSE, the issue's
+    metric) or ``"path"`` (the time-free :func:`mjx_finger.data.path_errors`, squared: the
+    measured rows are sorted by x, not by time, so only their shape is data)."""
+
+
+METRICS = ("index", "path")
 
 
 def loss_fn(problem: Problem, batch: Batch, cfg: FitConfig, fixed: dict | None = None):
@@ -636,17 +643,23 @@ def loss_fn(problem: Problem, batch: Batch, cfg: FitConfig, fixed: dict | None =
     ref = jnp.asarray(batch.tip_ref)
     n_rows = jnp.asarray(batch.n_rows, dtype=float)
 
+    if cfg.metric not in METRICS:
+        raise SysidError(f"unknown metric {cfg.metric!r}; choose one of {METRICS}")
+    n_rec = len(batch.names) - (batch.ipj is not None)
+    bool_mask = jnp.asarray(batch.mask[:n_rec] > 0)
+
     def loss(raw):
         p = {**from_raw(raw), **fixed}
         tips, q = problem.simulate_batch(p, batch)
-        n_rec = len(batch.names) - (batch.ipj is not None)
         mse = (jnp.sum(mask[..., None] * (tips - ref) ** 2, axis=(1, 2)) / (2 * n_rows))[:n_rec]
-        total = jnp.mean(mse) + cfg.reg_weight * regulariser(p)
+        a, b = jax.vmap(D.path_errors_sq)(tips[:n_rec], ref[:n_rec], bool_mask, bool_mask)
+        path_ms = (a + b) / 2
+        total = jnp.mean(mse if cfg.metric == "index" else path_ms) + cfg.reg_weight * regulariser(p)
         ipj = jnp.zeros(())
         if batch.ipj is not None:
             ipj = ipj_rms_deg(q[-1], batch.ipj)
             total = total + cfg.ipj_weight * (ipj * 1e-3) ** 2
-        return total, {"rmse_m": jnp.sqrt(mse), "ipj_rms_deg": ipj}
+        return total, {"rmse_m": jnp.sqrt(mse), "path_rmse_m": jnp.sqrt(path_ms), "ipj_rms_deg": ipj}
 
     return loss
 
@@ -673,13 +686,16 @@ def fit(problem: Problem, recordings, ipj=None, cfg: FitConfig = FitConfig(), st
         (value, aux), g = vg(raw)
         value = float(value)
         rmse = np.asarray(aux["rmse_m"]).tolist()
-        history.append({"step": step, "loss": value, "rmse_m": rmse, "ipj_rms_deg": float(aux["ipj_rms_deg"])})
+        path = np.asarray(aux["path_rmse_m"]).tolist()
+        history.append({"step": step, "loss": value, "rmse_m": rmse, "path_rmse_m": path,
+                        "ipj_rms_deg": float(aux["ipj_rms_deg"])})
         if np.isfinite(value) and value < best[0]:
             best = (value, raw, history[-1])
         if step == 0:
             log(f"  compiled + first step in {time.time() - t0:.1f} s")
         if step % 10 == 0 or step == cfg.steps - 1:
             log(f"  step {step:4d} loss {value:.3e} rmse {['%.4f' % r for r in rmse]} "
+                f"path {['%.4f' % r for r in path]} "
                 f"ipj {float(aux['ipj_rms_deg']):.2f} deg  ({time.time() - t0:.0f} s)")
         if not all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(g)):
             log("  non-finite gradient; stopping at the best iterate")
@@ -772,6 +788,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ipj-weight", type=float, default=FitConfig.ipj_weight)
     ap.add_argument("--loo", action="store_true", help="also run the three leave-one-out fits")
     ap.add_argument("--no-joint", action="store_true", help="skip the joint fit (with --loo)")
+    ap.add_argument("--held", default="", help="with --loo: only these held-out recordings (comma-separated; "
+                                               "default all three)")
     ap.add_argument("--start", help="start the joint fit from this parameter JSON (default: the thesis' values; "
                                     "leave-one-out fits always start from the thesis' values)")
     ap.add_argument("--loo-start", help="start each leave-one-out fit from this parameter JSON; '{held}' in the "
@@ -779,6 +797,9 @@ def main(argv=None) -> int:
     ap.add_argument("--force-times", action="store_true",
                     help="place each force row at its own (sorted) digitised time stamp instead of (j + 1) dt "
                          "(the path stays index-aligned)")
+    ap.add_argument("--metric", choices=METRICS, default=FitConfig.metric,
+                    help="tip term of the loss: index (the data README's index-aligned RMSE) or path "
+                         "(time-free: the measured rows are sorted by x, not time; data.path_errors)")
     ap.add_argument("--freeze", default="", help="comma-separated parameter names held at their start value")
     ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
     args = ap.parse_args(argv)
@@ -799,7 +820,7 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out)
     cfg = FitConfig(steps=args.steps, lr=args.lr, n_sub=args.n_sub, reg_weight=args.reg,
                     ipj_weight=args.ipj_weight, freeze=tuple(x for x in args.freeze.split(",") if x),
-                    timed=args.force_times)
+                    timed=args.force_times, metric=args.metric)
     problem = Problem()
     try:
         S_start = params_from_file(args.start) if args.start else None
@@ -809,7 +830,11 @@ def main(argv=None) -> int:
     summary = {"config": dataclasses.asdict(cfg), "device": str(jax.devices()[0]), "fits": {}}
     runs = [] if args.no_joint else [("joint", list(D.TRAJECTORIES))]
     if args.loo:
-        runs += [(f"loo_{held}", [n for n in D.TRAJECTORIES if n != held]) for held in D.TRAJECTORIES]
+        held_out = [h for h in args.held.split(",") if h] if args.held else list(D.TRAJECTORIES)
+        unknown = [h for h in held_out if h not in D.TRAJECTORIES]
+        if unknown:
+            ap.error(f"--held {unknown}: not a recording; choose from {','.join(D.TRAJECTORIES)}")
+        runs += [(f"loo_{held}", [n for n in D.TRAJECTORIES if n != held]) for held in held_out]
     for label, names in runs:
         print(f"fit {label}: {names} + IPJ coupling")
         start, start_label = (S_start, args.start) if label == "joint" and S_start is not None else (None, None)
@@ -825,7 +850,7 @@ def main(argv=None) -> int:
         write_identified(res["params"], sub / "identified_params.json", sub / "finger_identified.xml",
                          meta={"fit_on": names, "steps": cfg.steps, "wall_s": res["wall_s"],
                                "start": start_label if start is not None else "thesis values",
-                               "freeze": list(cfg.freeze)},
+                               "freeze": list(cfg.freeze), "metric": cfg.metric},
                          n_sub=cfg.n_sub, timed=cfg.timed)
         m = load_identified_model(sub / "identified_params.json")
         scores = score(m, recs)
@@ -834,7 +859,8 @@ def main(argv=None) -> int:
                  "params": {k: v.tolist() for k, v in res["params"].items()}}
         summary["fits"][label] = entry
         write_json(sub / "history.json", res["history"])
-        print(f"  replay (C MuJoCo): " + ", ".join(f"{n} {s['rmse_m']:.4f} m" for n, s in scores.items())
+        print(f"  replay (C MuJoCo): " + ", ".join(f"{n} {s['rmse_m']:.4f} m (path {s['path_rmse_m']:.4f})"
+                                                   for n, s in scores.items())
               + f"; IPJ {entry['ipj_rms_deg']:.2f} deg; {res['wall_s']:.0f} s")
     write_json(out / "summary.json", summary)
     return 0

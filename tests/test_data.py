@@ -112,3 +112,56 @@ def test_thesis_faithful_reproduces_published_numbers(name):
     e = D.tip_errors(np.asarray(tr.tip_xz_m)[1:], rec.tip_xz_m)
     assert abs(e["rmse_m"] - THESIS_RMSE[name]) < 1e-3
     assert abs(e["mean_error_m"] - THESIS_MEAN[name]) < 1.5e-3
+
+
+def test_path_errors_ignore_order_and_measure_distance():
+    """The time-free metric: distance between shapes, whatever the order of the measured points."""
+    x = np.linspace(0.0, 0.1, 21)
+    sim = np.c_[x, np.zeros_like(x)]
+    ref = np.c_[x, np.full_like(x, 0.01)]
+    e = D.path_errors(sim, ref)
+    assert e["path_ref_to_sim_rms_m"] == pytest.approx(0.01, abs=1e-12)
+    assert e["path_sim_to_ref_rms_m"] == pytest.approx(0.01, abs=1e-12)
+    assert e["path_rmse_m"] == pytest.approx(0.01, abs=1e-12)
+    rng = np.random.default_rng(0)
+    assert D.path_errors(sim, ref[rng.permutation(len(ref))]) == pytest.approx(e)
+    # a path that covers half the measured points: far from the other half, close to its own
+    half = D.path_errors(sim[:11], np.c_[x, np.zeros_like(x)])
+    assert half["path_sim_to_ref_rms_m"] < 1e-12 < 0.02 < half["path_ref_to_sim_rms_m"]
+    # a measured point between two samples is at its distance to the segment, not to the samples
+    assert D.path_errors(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.5, 0.2]]))["path_ref_to_sim_rms_m"] \
+        == pytest.approx(0.2)
+    with pytest.raises(D.DataError):
+        D.path_errors(sim[:1], ref)
+
+
+def test_path_errors_jax_masked_batch_matches_numpy():
+    """The fit's version (JAX, padded rows masked, vmapped) is the replay's (numpy), with a finite gradient."""
+    import jax
+    import jax.numpy as jnp
+
+    rng = np.random.default_rng(1)
+    n_a, n_b, nmax = 7, 10, 10
+    sims = rng.normal(size=(2, nmax, 2))
+    refs = rng.normal(size=(2, nmax, 2))
+    mask = np.zeros((2, nmax), dtype=bool)
+    mask[0, :n_a], mask[1, :n_b] = True, True
+    a, b = jax.vmap(D.path_errors_sq)(jnp.asarray(sims), jnp.asarray(refs), jnp.asarray(mask), jnp.asarray(mask))
+    for i, n in enumerate((n_a, n_b)):
+        e = D.path_errors(sims[i, :n], refs[i, :n])
+        assert float(np.sqrt(a[i])) == pytest.approx(e["path_ref_to_sim_rms_m"], rel=1e-12)
+        assert float(np.sqrt(b[i])) == pytest.approx(e["path_sim_to_ref_rms_m"], rel=1e-12)
+    g = jax.grad(lambda s: jnp.sum(sum(jax.vmap(D.path_errors_sq)(s, jnp.asarray(refs), jnp.asarray(mask),
+                                                                  jnp.asarray(mask)))))(jnp.asarray(sims))
+    assert np.all(np.isfinite(np.asarray(g))) and np.all(np.asarray(g)[0, n_a:] == 0.0)
+
+
+@needs_data
+def test_measured_paths_are_sorted_by_x_not_time():
+    """The finding behind the time-free metric: the rows of every measured path run
+    (almost) monotonically in x, though each movement flexes and returns."""
+    recs = D.load_recordings(PHYS)
+    fractions = {n: D.x_sorted_fraction(r.tip_xz_m) for n, r in recs.items()}
+    assert all(f > 0.8 for f in fractions.values()), fractions
+    t = np.linspace(0.0, 1.0, 100)  # a flex-and-return path for comparison
+    assert D.x_sorted_fraction(np.c_[np.cos(np.pi * np.sin(np.pi * t)), t]) == pytest.approx(0.5, abs=0.02)

@@ -12,6 +12,8 @@ from mjx_finger import sysid as S
 PHYS = SHARED / "physical"
 PARAMS = REPO / "models" / "identified_params.json"
 XML = REPO / "models" / "finger_identified.xml"
+PATH_PARAMS = REPO / "models" / "identified_params_path.json"
+PATH_XML = REPO / "models" / "finger_identified_path.xml"
 needs_data = pytest.mark.skipif(not (PHYS / "grasp").is_dir(), reason="../shared/physical not present")
 
 
@@ -87,6 +89,35 @@ def test_shipped_identified_beats_thesis_parameters():
 
 
 @needs_data
+def test_shipped_path_fit_draws_every_shape_within_a_centimetre():
+    """The set fitted on the time-free metric (``--metric path``): inside its bounds, its MJCF
+    and its JSON replay alike, and on each recording its shape beats the thesis' parameters."""
+    from mjx_finger.model import load_model
+    from mjx_finger.replay import replay
+
+    obj = json.loads(PATH_PARAMS.read_text())
+    S.check_params(obj["params"])
+    assert obj["meta"]["metric"] == "path"
+    thesis, m_json, m_xml = load_model(), S.load_identified_model(PATH_PARAMS), load_model(PATH_XML)
+    for name, rec in D.load_recordings(PHYS).items():
+        e = replay(m_json, rec)["errors"]
+        assert e["path_rmse_m"] == pytest.approx(replay(m_xml, rec)["errors"]["path_rmse_m"], abs=1e-6)
+        e_thesis = replay(thesis, rec)["errors"]["path_rmse_m"]
+        assert e["path_rmse_m"] < 0.01 and e["path_rmse_m"] < 0.7 * e_thesis, (name, e, e_thesis)
+
+
+def test_unknown_fit_metric_is_refused():
+    with pytest.raises(S.SysidError, match="unknown metric"):
+        S.loss_fn(S.Problem(), S.make_batch([_tiny_recording()], 1), S.FitConfig(metric="time"))
+
+
+def _tiny_recording() -> D.Recording:
+    n = 4
+    return D.Recording(name="tiny", folder=None, forces_n=np.zeros((n, 4)), tip_xz_m=np.zeros((n, 2)),
+                       force_time_s={}, n_clipped=0)
+
+
+@needs_data
 def test_replay_cli_json(capsys, tmp_path):
     from mjx_finger.replay import main
 
@@ -94,11 +125,15 @@ def test_replay_cli_json(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert out["recording"] == "0PIP" and out["rows"] == 159
     assert 0 < out["rmse_m"] < out["mean_error_m"] * 2 and out["mean_error_m"] > 0
+    # the time-free path error is there (the default, index-fitted set: 0.0145 m on 0PIP)
+    assert 0 < out["path_rmse_m"] < 0.05
     assert (tmp_path / "tip_path.png").stat().st_size > 1000
     assert json.loads((tmp_path / "replay.json").read_text())["rmse_m"] == out["rmse_m"]
     # the thesis' MJCF, text output
     assert main([str(PHYS / "0PIP"), "--model", str(REPO / "models" / "finger.xml")]) == 0
     assert "fingertip RMSE" in capsys.readouterr().out
+    assert main([str(PHYS / "0PIP"), "--params", str(PATH_PARAMS)]) == 0
+    assert "time-free path error" in capsys.readouterr().out
     # bad input: a clear error, exit code 2
     assert main([str(tmp_path / "nope")]) == 2
     assert "recording folder not found" in capsys.readouterr().err
