@@ -280,14 +280,15 @@ def angle_loss_from_state(q, qd, target, qadr, vadr):
     return jnp.sqrt(jnp.mean(err**2))
 
 
-def batched_value_and_grad(m, target, ctrl, variant: str, n: int, chunk="auto"):
+def batched_value_and_grad(m, target, ctrl, variant: str, n: int, chunk="auto", **jit_kwargs):
     """``(jit(vmap(value_and_grad(loss))), jacobian_chunk)`` for a batch of ``n`` parameter
     sets; the ``jacobian`` rule's chunk is ``chunk`` or, ``"auto"``,
-    ``sim.jacobian_chunk_for_batch(n)`` (what a batched study uses); None for other rules."""
+    ``sim.jacobian_chunk_for_batch(n)`` (what a batched study uses); None for other rules.
+    ``jit_kwargs`` go to ``jax.jit`` (e.g. ``out_shardings``)."""
     c = None
     if variant == "jacobian":
         c = jacobian_chunk_for_batch(n) if chunk == "auto" else int(chunk)
-    return jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, variant, c)))), c
+    return jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, variant, c))), **jit_kwargs), c
 
 
 def sharded_batched_value_and_grad(m, target, ctrl, n: int, mesh):
@@ -299,9 +300,8 @@ def sharded_batched_value_and_grad(m, target, ctrl, n: int, mesh):
     share = n // mesh.size
     if share * mesh.size != n:
         raise ValueError(f"batch {n} does not split over {mesh.size} devices")
-    chunk = jacobian_chunk_for_batch(share)
     spec = NamedSharding(mesh, PartitionSpec(mesh.axis_names[0]))
-    fn = jax.jit(jax.vmap(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, "jacobian", chunk))), out_shardings=spec)
+    fn, chunk = batched_value_and_grad(m, target, ctrl, "jacobian", share, out_shardings=spec)
     return fn, (lambda pb: jax.device_put(pb, spec)), chunk
 
 

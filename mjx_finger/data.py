@@ -237,14 +237,11 @@ def path_errors_sq(sim_path_xz_m, ref_xz_m, sim_mask=None, ref_mask=None):
     the nearest measured point.  Optional boolean masks (``[M]``, ``[N]``) drop padded
     rows.  Works on numpy and JAX arrays (differentiable in the simulated path almost
     everywhere: each distance follows its nearest segment or point)."""
-    xp = np
-    try:
-        import jax
+    from mjx_finger.angles import _xp
 
-        if isinstance(sim_path_xz_m, jax.Array) or isinstance(ref_xz_m, jax.Array):
-            import jax.numpy as xp
-    except ImportError:  # pragma: no cover - jax is a dependency
-        pass
+    xp = _xp(sim_path_xz_m)
+    if xp is np:
+        xp = _xp(ref_xz_m)
     sim = xp.asarray(sim_path_xz_m)
     ref = xp.asarray(ref_xz_m)
     sm = xp.ones(sim.shape[0], dtype=bool) if sim_mask is None else xp.asarray(sim_mask, dtype=bool)
