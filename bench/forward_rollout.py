@@ -85,8 +85,8 @@ def _median_of(fn, repeats):
     return float(np.median(ts)), ts
 
 
-def section_c(sizes, repeats, threads) -> dict:
-    m = load_model()
+def section_c(sizes, repeats, threads, fixed_tendons: bool = False) -> dict:
+    m = load_model(fixed_tendons=fixed_tendons)
     out = {"step_loop": {}, "rollout_1thread": {}, f"rollout_{threads}threads": {}}
     f1 = force_batch(1)[0]
     c_step_loop(m, f1)
@@ -104,8 +104,8 @@ def section_c(sizes, repeats, threads) -> dict:
     return out
 
 
-def section_mjx_forward(sizes, repeats, budget_s) -> dict:
-    m = load_model()
+def section_mjx_forward(sizes, repeats, budget_s, fixed_tendons: bool = False) -> dict:
+    m = load_model(fixed_tendons=fixed_tendons)
     mx = to_mjx(m)
     fwd = jax.jit(jax.vmap(lambda f: rollout(mx, f).qpos))
     single = jax.jit(lambda f: rollout(mx, f).qpos)
@@ -131,11 +131,11 @@ def section_mjx_forward(sizes, repeats, budget_s) -> dict:
     return out
 
 
-def section_mjx_grad(sizes, repeats, budget_s, variant="remat", chunk="auto") -> dict:
+def section_mjx_grad(sizes, repeats, budget_s, variant="remat", chunk="auto", fixed_tendons: bool = False) -> dict:
     """Batched gradients; with ``variant="jacobian"`` the Jacobian batches hold ``chunk``
     steps of every rollout (``"auto"``: ``sim.jacobian_chunk_for_batch(N)``, the
     rule a batched study uses)."""
-    m, target, ctrl, p = G.grasp_problem()
+    m, target, ctrl, p = G.grasp_problem(fixed_tendons=fixed_tendons)
     out = {"variant": variant, "chunk": chunk, "batched": {}}
     t_start = time.perf_counter()
     for n in sizes:
@@ -170,26 +170,30 @@ def main(argv=None):
     ap.add_argument("--time-budget", type=float, default=400.0, help="seconds per MJX sweep")
     ap.add_argument("--no-c", action="store_true")
     ap.add_argument("--no-forward", action="store_true")
+    ap.add_argument("--fixed-tendons", action="store_true",
+                    help="every part (C and MJX) on load_model(fixed_tendons=True): FS, IO, FP as fixed tendons")
     ap.add_argument("--out")
     args = ap.parse_args(argv)
     info = G.machine_info()
     res = {"machine": info, "note": G.NOTE_CPU if info["backend"] == "cpu" else "GPU: medians after warm-up",
-           "command": " ".join(["python", *sys.argv]), "n_steps": N_STEPS}
+           "command": " ".join(["python", *sys.argv]), "n_steps": N_STEPS, "fixed_tendons": args.fixed_tendons}
+    fixed = args.fixed_tendons
     sizes = [int(x) for x in args.sizes.split(",")]
     out = G.result_path("forward", info, args.out)
     if not args.no_c:
         print("== C MuJoCo", flush=True)
-        res["c"] = section_c([int(x) for x in (args.c_sizes or args.sizes).split(",")], args.repeats, args.threads)
+        res["c"] = section_c([int(x) for x in (args.c_sizes or args.sizes).split(",")], args.repeats, args.threads,
+                              fixed)
         print(f"  mj_step loop: {res['c']['step_loop']['steps_per_s']:.3g} steps/s", flush=True)
         write_json(out, res)
     if not args.no_forward:
         print("== MJX forward", flush=True)
-        res["mjx_forward"] = section_mjx_forward(sizes, args.repeats, args.time_budget)
+        res["mjx_forward"] = section_mjx_forward(sizes, args.repeats, args.time_budget, fixed)
         write_json(out, res)
     if args.grad:
         print("== MJX batched gradient", flush=True)
         res["mjx_grad"] = section_mjx_grad([int(x) for x in args.grad_sizes.split(",")], args.repeats,
-                                           args.time_budget, args.grad_variant, args.grad_chunk)
+                                           args.time_budget, args.grad_variant, args.grad_chunk, fixed)
     write_json(out, res)
     print(f"wrote {out}")
     return res

@@ -19,10 +19,14 @@ One run, one machine, three measurements (issue #8, items 1, 2 and 6):
 3. **scaling**: time per gradient iteration vs horizon (0.5, 1, 2, 4 s) and vs
    timestep (0.5, 1, 2, 5 ms), with the fingertip error each timestep costs against
    a 0.1 ms C-MuJoCo run of the same forces.
+4. **fixed**: the same problem with ``load_model(fixed_tendons=True)`` (FS, IO, FP as
+   fixed tendons: the same finger, a cheaper step) against the spatial model, the
+   thesis' approach, the C peer on both models and the vmapped batch, all in one
+   interleaved round robin (not in the default sections).
 
 Usage::
 
-    .venv/bin/python bench/gradient_iteration.py [--sections iteration,peer,scaling]
+    .venv/bin/python bench/gradient_iteration.py [--sections iteration,peer,scaling,fixed]
         [--repeats 5] [--batch-sizes 1,4,16,64] [--out bench/results/NAME.json]
 
 float32: run with ``MJX_FINGER_X64=0`` (the JSON records the dtype).  ``bench/run_all.py``
@@ -162,11 +166,12 @@ def time_calls(fns: dict, repeats: int = 5, warmup: int = 1) -> dict:
 # ---------------------------------------------------------------------------
 # the full-grasp CTRNN problem
 # ---------------------------------------------------------------------------
-def grasp_problem(dt_s: float = 0.001, duration_s: float = 1.0, refsafe: bool = True):
+def grasp_problem(dt_s: float = 0.001, duration_s: float = 1.0, refsafe: bool = True,
+                  fixed_tendons: bool = False):
     """``(m, target, controller, params)``: the grasp target (our MJCF under FP = 10 N)
     for ``duration_s`` at ``dt_s`` and the thesis CTRNN at its all-ones start
-    (``refsafe``: see ``mjx_finger.model.load_model``)."""
-    m = load_model(timestep_s=dt_s, refsafe=refsafe)
+    (``refsafe``, ``fixed_tendons``: see ``mjx_finger.model.load_model``)."""
+    m = load_model(timestep_s=dt_s, refsafe=refsafe, fixed_tendons=fixed_tendons)
     t = T.times_s(duration_s, dt_s)
     tr = rollout_c(m, T.grasp_forces(t))
     from mjx_finger.losses import Target
@@ -584,6 +589,78 @@ def section_peer(repeats: int, batch_sizes) -> dict:
     return out
 
 
+def section_fixed(repeats: int, batch_sizes) -> dict:
+    """Spatial vs fixed tendons (``load_model(fixed_tendons=True)``: FS, IO, FP as fixed
+    tendons, the same finger), everything timed interleaved in one round robin: the
+    thesis' approach, the C peer on both models, MJX's ``jacobian`` rule on both (1 ms;
+    2 ms with refsafe off), and the vmapped batch on the fixed model (split over the
+    devices with ``--host-devices``)."""
+    m, target, ctrl, p = grasp_problem()
+    mf, target_f, _, _ = grasp_problem(fixed_tendons=True)
+    m2f, target2f, ctrl2, p2 = grasp_problem(dt_s=0.002, refsafe=False, fixed_tendons=True)
+    m2, target2, _, _ = grasp_problem(dt_s=0.002, refsafe=False)
+    vg = {k: jax.jit(jax.value_and_grad(mjx_loss_fn(mm, tt, c, "jacobian")))
+          for k, (mm, tt, c) in {"spatial": (m, target, ctrl), "fixed": (mf, target_f, ctrl),
+                                 "spatial_dt2ms_norefsafe": (m2, target2, ctrl2),
+                                 "fixed_dt2ms_norefsafe": (m2f, target2f, ctrl2)}.items()}
+    peers = {"spatial": CPeer(m, target, ctrl), "fixed": CPeer(mf, target_f, ctrl)}
+    thesis = jax.jit(jax.value_and_grad(reference_loss_fn(m, target, ctrl)))
+    calls = {"thesis_reference": lambda: thesis(p),
+             **{f"c_peer_{k}": (lambda pr=pr: pr.value_and_grad(p)[0]) for k, pr in peers.items()},
+             **{f"mjx_jacobian_{k}": (lambda f=f, pp=(p2 if "dt2ms" in k else p): f(pp)) for k, f in vg.items()}}
+    sharded = jax.device_count() > 1
+    mesh = None
+    if sharded:
+        from mjx_finger.parallel import device_mesh
+
+        mesh = device_mesh()
+    batches = {}
+    for n in batch_sizes:
+        pb = perturbed_params(p, n)
+        if sharded and n % mesh.size == 0:
+            fn, place, chunk = sharded_batched_value_and_grad(mf, target_f, ctrl, n, mesh)
+            pb = place(pb)
+        else:
+            fn, chunk = batched_value_and_grad(mf, target_f, ctrl, "jacobian", n)
+        batches[n] = (fn, pb, chunk, mesh.size if sharded and n % mesh.size == 0 else 1)
+        calls[f"batched_fixed_{n}"] = lambda fn=fn, pb=pb: fn(pb)
+    times = time_calls(calls, repeats=repeats)
+    med = {k: v["median_s"] for k, v in times.items()}
+    values = {k: float(f(p2 if "dt2ms" in k else p)[0]) for k, f in vg.items()}
+    grads = {k: f(p2 if "dt2ms" in k else p)[1] for k, f in vg.items()}
+    out = {
+        "setup": "full grasp target, 1 s at 1 ms (and 2 ms, refsafe off), thesis CTRNN all-ones start, "
+                 f"loss '{LOSS}'; every entry timed in one interleaved round robin",
+        "times": times,
+        "speedup_vs_thesis": {k: med["thesis_reference"] / v for k, v in med.items() if k.startswith("mjx_")},
+        "fixed_vs_spatial": {"mjx_1ms": med["mjx_jacobian_spatial"] / med["mjx_jacobian_fixed"],
+                             "mjx_2ms_norefsafe": med["mjx_jacobian_spatial_dt2ms_norefsafe"]
+                             / med["mjx_jacobian_fixed_dt2ms_norefsafe"],
+                             "c_peer": med["c_peer_spatial"] / med["c_peer_fixed"]},
+        "loss_values": values,
+        "grad_rel_err_fixed_vs_spatial": {"1ms": tree_rel_err(grads["fixed"], grads["spatial"]),
+                                          "2ms_norefsafe": tree_rel_err(grads["fixed_dt2ms_norefsafe"],
+                                                                        grads["spatial_dt2ms_norefsafe"])},
+        "grad_rel_err_vs_c_peer_fixed": tree_rel_err(grads["fixed"], peers["fixed"].value_and_grad(p)[1]),
+        "c_peer_traj_per_s": {k: 1.0 / med[f"c_peer_{k}"] for k in peers},
+        "mjx_single_traj_per_s": {k: 1.0 / med[f"mjx_jacobian_{k}"] for k in ("spatial", "fixed")},
+        "batched_fixed": {},
+    }
+    for n, (fn, pb, chunk, devices) in batches.items():
+        rate = n / med[f"batched_fixed_{n}"]
+        out["batched_fixed"][str(n)] = {
+            "median_s": med[f"batched_fixed_{n}"], "devices": devices, "jacobian_chunk": chunk, "traj_per_s": rate,
+            "vs_c_peer_spatial": rate * med["c_peer_spatial"], "vs_c_peer_fixed": rate * med["c_peer_fixed"]}
+    for k, v in med.items():
+        print(f"  {k}: {v * 1e3:.1f} ms", flush=True)
+    print(f"  fixed vs spatial: {out['fixed_vs_spatial']}; speedup vs thesis: {out['speedup_vs_thesis']}", flush=True)
+    for n, r in out["batched_fixed"].items():
+        print(f"  batched fixed N={n} ({r['devices']} device(s)): {r['traj_per_s']:.1f} traj/s = "
+              f"{r['vs_c_peer_fixed']:.2f}x the C peer on the fixed model, {r['vs_c_peer_spatial']:.2f}x on the spatial",
+              flush=True)
+    return out
+
+
 def section_scaling(repeats: int, horizons=(0.5, 1.0, 2.0, 4.0), timesteps=(0.0005, 0.001, 0.002, 0.005)) -> dict:
     out = {"horizon": {}, "timestep": {}}
     for variant in ("jacobian",):
@@ -626,13 +703,20 @@ def main(argv=None):
             res[s] = section_iteration_mjx(args.repeats)
         elif s == "peer_c":  # the C peer alone (e.g. on the GPU machine's CPU, as its baseline)
             m, target, ctrl, p = grasp_problem()
-            peer = CPeer(m, target, ctrl)
-            t = time_calls({"c_peer": lambda: peer.value_and_grad(p)[0]}, repeats=args.repeats)
-            res[s] = {"times": t, "c_peer_traj_per_s": 1.0 / t["c_peer"]["median_s"]}
+            mf, target_f, _, _ = grasp_problem(fixed_tendons=True)
+            peer, peer_f = CPeer(m, target, ctrl), CPeer(mf, target_f, ctrl)
+            t = time_calls({"c_peer": lambda: peer.value_and_grad(p)[0],
+                            "c_peer_fixed": lambda: peer_f.value_and_grad(p)[0]}, repeats=args.repeats)
+            res[s] = {"times": t, "c_peer_traj_per_s": 1.0 / t["c_peer"]["median_s"],
+                      "c_peer_fixed_traj_per_s": 1.0 / t["c_peer_fixed"]["median_s"]}
+            print(f"  C peer {res[s]['c_peer_traj_per_s']:.2f}/s, on the fixed-tendon model "
+                  f"{res[s]['c_peer_fixed_traj_per_s']:.2f}/s", flush=True)
         elif s == "peer":
             res[s] = section_peer(args.repeats, [int(x) for x in args.batch_sizes.split(",")])
         elif s == "scaling":
             res[s] = section_scaling(args.repeats)
+        elif s == "fixed":
+            res[s] = section_fixed(args.repeats, [int(x) for x in args.batch_sizes.split(",")])
         else:
             raise SystemExit(f"unknown section {s}")
         res[s]["section_wall_s"] = time.perf_counter() - t0

@@ -156,6 +156,7 @@ def load_spec(
     timestep_s: float | None = None,
     refsafe: bool = True,
     surgery: Sequence[Mapping] = (),
+    fixed_tendons: bool = False,
 ) -> mujoco.MjSpec:
     """The finger as an editable ``MjSpec``, with the options of :func:`load_model` applied."""
     spec = _parse_spec(pathlib.Path(path) if path is not None else FINGER_XML)
@@ -223,6 +224,10 @@ def load_spec(
         from mjx_finger.surgery import apply_surgery
 
         apply_surgery(spec, surgery)
+    if fixed_tendons:
+        from mjx_finger.fixed_tendons import fix_affine_tendons
+
+        spec, _ = fix_affine_tendons(spec)
     return spec
 
 
@@ -254,8 +259,17 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         step is then 0.37 mm RMSE off the 0.1 ms trajectory instead of 1.45 mm
         (grasp, the CTRNN's forces; ``docs/benchmarks.md``).  A step longer than a
         time constant (5 ms) makes it worse (21.8 vs 11.9 mm) and warns.
+        Under tendons pressing a joint hard into its limit (the thesis CTRNN's 40 N
+        start) a 2 ms step without the clamp is chaotic (1e-13 rad at the start ->
+        0.013 rad): its gradients depend on rounding there.
       surgery: tendon modifications, applied last, e.g. ``[{"op": "cut", "tendon": "FS"}]``
         (``mjx_finger.surgery`` lists the operations).
+      fixed_tendons: replace every spatial tendon whose moment arms are constant over
+        the joint ranges (the pulley-routed FS, IO, FP; measured on the model as built,
+        after the other options) by the equivalent MuJoCo fixed tendon
+        (:mod:`mjx_finger.fixed_tendons`): the same dynamics, a cheaper step (the MJX
+        gradient of the 1 s grasp 1.45x faster per CPU core, the GPU forward 1.8-1.9x).  Their lengths then carry a
+        constant offset and the renderer does not draw them.
 
     Raises:
       FileNotFoundError: ``path`` does not exist.

@@ -36,7 +36,9 @@ def finger_mjx(finger_model):
 def tiny_keystroke_study(tmp_path_factory):
     """One small keystroke study, trained once for the session (the keystroke's MJX
     gradient through the key contact is the costliest compilation of the suite):
-    the intact finger and FS cut, trained together (vmap), one Adam step at dt 5 ms.
+    the intact finger and FS cut, trained together (vmap), one Adam step at dt 3 ms
+    (at 4-5 ms the reflexed key contact is chaotic: 1e-13 N moves the joints by 0.2 rad,
+    so the outcome would be decided by rounding; 3 ms and the default 2 ms are not).
     Returns ``(result, out_dir)``; each variant's folder is a full training run
     (metrics.json with the key metrics, keystroke.png, trajectory.npz)."""
     import json
@@ -48,6 +50,6 @@ def tiny_keystroke_study(tmp_path_factory):
     study_file.write_text(json.dumps({"name": "tiny", "variants": [
         {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]}]}))
     out = tmp / "study"
-    result = run_study(load_study(study_file), out, task="keystroke", steps=1, dt_s=0.005, progress=False,
+    result = run_study(load_study(study_file), out, task="keystroke", steps=1, dt_s=0.003, progress=False,
                        cache_dir=JAX_CACHE_DIR, optimizer="adam", vmap=True)
     return result, out

@@ -200,3 +200,63 @@ def test_refsafe_off_keeps_the_limit_stiffness_at_a_2ms_step():
     assert not load_model().opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE
     with pytest.warns(UserWarning, match="below the timestep 0.005 s"):
         load_model(timestep_s=0.005, refsafe=False)  # a step longer than the limits' time constant
+
+
+# --- fixed tendons (load_model(fixed_tendons=True)): the same finger, a cheaper step ---------
+
+def _fixed_and_spatial(**options):
+    return load_model(fixed_tendons=True, **options), load_model(**options)
+
+
+def _tendon_types(m):
+    return {m.tendon(i).name: int(m.wrap_type[m.tendon_adr[i]]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+            for i in range(m.ntendon)}
+
+
+@pytest.mark.parametrize("options, fixed", [
+    ({}, {"FS": True, "IO": True, "FP": True, "ED": False}),
+    # the M-string alone has constant arms: the ED becomes fixed too
+    ({"surgery": [{"op": "cut_t_strings"}]}, {"FS": True, "IO": True, "FP": True, "ED": True}),
+    ({"surgery": [{"op": "couple", "tendons": ["FP", "FS"], "at_deg": [30, 40, 20]}], "piano_key": True},
+     {"FS": True, "IO": True, "FP": True, "ED": False}),
+    ({"moment_arm_scale": {"FP": 1.3, ("FS", "MCP"): 0.6}, "timestep_s": 0.002, "refsafe": False},
+     {"FS": True, "IO": True, "FP": True, "ED": False}),
+])
+def test_fixed_tendons_give_the_same_finger(options, fixed):
+    """Only tendons with constant arms are converted (read off the model as built), in
+    their order; moment arms and the 1 s grasp in C MuJoCo are those of the spatial model."""
+    from mjx_finger import tasks as T
+    from mjx_finger.sim import rollout_c
+
+    mf, ms = _fixed_and_spatial(**options)
+    assert _tendon_types(mf) == fixed
+    assert not any(_tendon_types(ms).values())
+    assert [mf.tendon(i).name for i in range(mf.ntendon)] == [ms.tendon(i).name for i in range(ms.ntendon)]
+    assert [mf.actuator(i).trntype for i in range(mf.nu)] == [ms.actuator(i).trntype for i in range(ms.nu)]
+    qs = _grid(n_per_joint=7, margin_deg=-1.0)
+    np.testing.assert_allclose(moment_arms_c(mf, qs), moment_arms_c(ms, qs), rtol=0, atol=1e-12)
+    dt = ms.opt.timestep
+    forces = np.asarray(T.grasp_forces(T.times_s(1.0, dt)))
+    forces[:, C.TENDONS.index("ED")] += 2.0  # the ED (spatial or not) pulls too
+    a, b = rollout_c(ms, forces), rollout_c(mf, forces)
+    # to rounding (1e-15 rad at 1 ms; the stiff limits at 2 ms without refsafe lift it to 2e-11)
+    assert np.abs(a.q_rad - b.q_rad).max() < 1e-9
+    assert np.abs(a.tip_xz_m - b.tip_xz_m).max() < 1e-9
+    # lengths keep their changes; converted ones are measured from a constant offset
+    np.testing.assert_allclose(b.tendon_length_m - b.tendon_length_m[0], a.tendon_length_m - a.tendon_length_m[0],
+                               atol=1e-12)
+
+
+def test_fixed_tendons_in_mjx_match_the_spatial_model():
+    """MJX, 300 steps of the grasp with the ED pulling: the converted model's trajectory is
+    the spatial one's to rounding."""
+    from mjx_finger import tasks as T
+    from mjx_finger.sim import rollout_jit, to_mjx
+
+    mf, ms = _fixed_and_spatial()
+    forces = np.asarray(T.grasp_forces(T.times_s(0.3, 0.001)))
+    forces[:, C.TENDONS.index("ED")] += 2.0
+    qf = np.asarray(rollout_jit(to_mjx(mf), jnp.asarray(forces)).q_rad)
+    qs = np.asarray(rollout_jit(to_mjx(ms), jnp.asarray(forces)).q_rad)
+    assert np.abs(qf - qs).max() < 1e-10, np.abs(qf - qs).max()
+    assert np.abs(qs[-1] - qs[0]).max() > 0.1  # it moved

@@ -154,7 +154,7 @@ def test_study_file_errors(tmp_path):
 
 
 def test_tiny_study_writes_its_tables(tiny_keystroke_study):
-    """Two same-structure variants, one optimiser step at dt 5 ms: trained together (vmap)."""
+    """Two same-structure variants, one optimiser step at dt 3 ms: trained together (vmap)."""
     result, out = tiny_keystroke_study
     for name in ("study.md", "study.csv", "study.json", "force_shares.png"):
         assert (out / name).stat().st_size > 0, name

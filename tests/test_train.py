@@ -254,3 +254,24 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
     assert state["step"] == 2 and len(state["losses"]) == 2
     assert all(np.isfinite(v).all() for v in state["params"].values())
     assert not (out / "metrics.json").exists()
+
+
+def test_training_simulates_with_fixed_tendons_unless_told_otherwise(tmp_path, small_reference):
+    """The trainer's model has FS, IO, FP as fixed tendons (the same finger, a cheaper
+    step); the twin it draws the video with, and --spatial-tendons, keep them spatial."""
+    import mujoco
+
+    from train.__main__ import parse_args
+    from train.loop import _model
+
+    def fixed(m):
+        return [m.tendon(i).name for i in range(m.ntendon)
+                if m.wrap_type[m.tendon_adr[i]] == mujoco.mjtWrap.mjWRAP_JOINT]
+
+    cfg = _config(tmp_path / "run", small_reference, surgery=({"op": "cut", "tendon": "FS"},))
+    assert cfg.fixed_tendons
+    assert fixed(_model(cfg, 0.001, False)) == ["FS", "IO", "FP"]
+    assert fixed(_model(cfg, 0.001, False, fixed_tendons=False)) == []
+    assert _model(cfg, 0.001, False).actuator("FS").gainprm[0] == 0.0  # the surgery still applies
+    assert parse_args(["grasp", "--out", "x"]).fixed_tendons
+    assert not parse_args(["grasp", "--out", "x", "--spatial-tendons"]).fixed_tendons

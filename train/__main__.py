@@ -55,6 +55,9 @@ def parse_args(argv=None):
     ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "reverse"],
                     help="how the rollout is differentiated: jacobian (per-step Jacobians + adjoint, "
                          "default, faster) or reverse (JAX reverse mode); the same gradient")
+    ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
+                    help="simulate every tendon as a spatial (wrapping) tendon; default: the pulley-routed "
+                         "FS, IO, FP as equivalent fixed tendons (the same finger, a cheaper step)")
     ap.add_argument("--no-video", action="store_true", help="skip the video")
     ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pkl")
     ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR),
@@ -77,7 +80,7 @@ def main(argv=None) -> int:
                          cache_dir=args.cache_dir, piano_key=args.piano_key,
                          reflex=args.reflex, linesearch=args.linesearch,
                          linesearch_steps=args.linesearch_steps, stall_rtol=args.stall_rtol,
-                         gradient=args.gradient)
+                         gradient=args.gradient, fixed_tendons=args.fixed_tendons)
     try:
         metrics = train(config, resume=args.resume, progress=not args.quiet)
     except (TaskError, ModelError, TrainingError, ValueError) as err:

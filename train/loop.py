@@ -92,6 +92,11 @@ class TrainConfig:
         then the adjoint recursion; the same gradient, 4.3x faster per grasp CTRNN
         gradient on the CPU, 134 vs 578 ms; ``sim.GRADIENTS``) or
         "reverse" (JAX reverse mode through every step).
+      fixed_tendons: simulate with ``load_model(fixed_tendons=True)`` (default): the
+        pulley-routed FS, IO, FP as MuJoCo fixed tendons, the same finger (trajectories
+        to 1e-15 rad) with a cheaper step (the grasp CTRNN gradient 1.45x faster per
+        core, ``docs/benchmarks.md``); the video is rendered with the spatial model.
+        False: every tendon spatial.
     """
 
     task: str
@@ -122,6 +127,7 @@ class TrainConfig:
     reflex_kd_ns_m: float = KD_NS_M
     surgery: tuple = ()
     gradient: str = "jacobian"
+    fixed_tendons: bool = True
 
     def validate(self) -> None:
         if self.steps is not None and self.steps < 1:
@@ -177,15 +183,22 @@ class Setup:
     reflex: object = None
 
 
+def _model(config: TrainConfig, dt_s: float, piano_key: bool, surgery=None, fixed_tendons=None):
+    """The run's MuJoCo model (``surgery``, ``fixed_tendons``: None = the config's)."""
+    return load_model(timestep_s=dt_s, piano_key=piano_key, refsafe=config.refsafe,
+                      surgery=config.surgery if surgery is None else surgery,
+                      fixed_tendons=config.fixed_tendons if fixed_tendons is None else fixed_tendons)
+
+
 def build(config: TrainConfig) -> Setup:
     """Everything a run needs; ``Setup.config`` is ``config`` with the task's defaults
     filled in (every ``None`` option resolved), as written to ``config.json``."""
     config.validate()
     dt_s = config.dt_s if config.dt_s is not None else default_dt_s(config.task)
     piano_key = uses_piano_key(config.task, config.piano_key)
-    m = load_model(timestep_s=dt_s, piano_key=piano_key, surgery=config.surgery, refsafe=config.refsafe)
+    m = _model(config, dt_s, piano_key)
     # the movement to make is the intact finger's, whatever the surgery did to the model
-    intact = load_model(timestep_s=dt_s, piano_key=piano_key, refsafe=config.refsafe) if config.surgery else m
+    intact = _model(config, dt_s, piano_key, surgery=()) if config.surgery else m
     task = make_task(config.task, dt_s=dt_s, reference=config.reference, model=intact)
     config = dataclasses.replace(
         config, dt_s=dt_s, piano_key=piano_key,
@@ -604,7 +617,9 @@ def write_figures(setup: Setup, tr, losses, out: pathlib.Path) -> list[str]:
         try:
             from mjx_finger import render
 
-            render.render_video(setup.model, trn, out / "video.mp4", reference=ref if ref is not None else target)
+            cfg = setup.config  # fixed tendons are not drawn: render the same finger with spatial ones
+            shown = _model(cfg, cfg.dt_s, cfg.piano_key, fixed_tendons=False) if cfg.fixed_tendons else setup.model
+            render.render_video(shown, trn, out / "video.mp4", reference=ref if ref is not None else target)
             files.append("video.mp4")
         except Exception as err:  # noqa: BLE001 - a missing GL backend must not lose the training result
             print(f"warning: no video written: {err}")

@@ -722,9 +722,10 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
               video: bool = False, progress: bool = True, sequential: bool = False, reuse: bool = False,
               cache_dir: str | None = None, optimizer: str = "lbfgs", vmap: bool | None = None,
               resume: bool = False, checkpoint_every: int | None = None,
-              linesearch_steps: int | None = None) -> dict:
+              linesearch_steps: int | None = None, fixed_tendons: bool = True) -> dict:
     """Train every variant of ``study`` (from :func:`load_study`), write the tables and the
-    chart into ``out``; return the ``study.json`` content.
+    chart into ``out``; return the ``study.json`` content.  ``fixed_tendons``: as in
+    ``train.loop.TrainConfig`` (each variant's constant-arm tendons as fixed tendons).
 
     SIGINT/SIGTERM saves the running variant (or batch of variants) and raises
     :class:`StudyInterrupted`; ``resume=True`` then reuses the finished variants and
@@ -746,6 +747,7 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
                                  else study.get("linesearch_steps") or DEFAULT_LINESEARCH_STEPS)
     if checkpoint_every is not None:
         extra["checkpoint_every"] = checkpoint_every
+    extra["fixed_tendons"] = fixed_tendons
     options = dict(task=task, steps=steps, dt_s=dt_s, video=video, optimizer=optimizer, **extra)
     loop.TrainConfig(out=str(out), **options).validate()  # bad options fail before anything is done or written
     out.mkdir(parents=True, exist_ok=True)
@@ -830,6 +832,8 @@ def main(argv=None) -> int:
     ap.add_argument("--linesearch-steps", type=int, default=None,
                     help=f"most trials per L-BFGS line search (default: the study's, else {DEFAULT_LINESEARCH_STEPS})")
     ap.add_argument("--video", action="store_true", help="render a video per variant")
+    ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
+                    help="every tendon spatial (default: constant-arm tendons as fixed tendons, the same finger)")
     ap.add_argument("--sequential", action="store_true", help="train every variant alone (no vmap batching)")
     how = ap.add_mutually_exclusive_group()
     how.add_argument("--vmap", dest="vmap", action="store_const", const=True,
@@ -859,7 +863,8 @@ def main(argv=None) -> int:
         result = run_study(study, args.out, task=task, steps=args.steps, dt_s=args.dt_s, video=args.video,
                            progress=not args.quiet, sequential=args.sequential, reuse=args.reuse,
                            cache_dir=args.cache_dir, optimizer=args.optimizer, vmap=args.vmap, resume=args.resume,
-                           checkpoint_every=args.checkpoint_every, linesearch_steps=args.linesearch_steps)
+                           checkpoint_every=args.checkpoint_every, linesearch_steps=args.linesearch_steps,
+                           fixed_tendons=args.fixed_tendons)
     except StudyInterrupted as err:
         print(f"interrupted: {err}. Continue with the same command and --resume.", flush=True)
         return 130
