@@ -7,14 +7,16 @@ CPU (default)::
 
 runs, each in its own process: ``gradient_iteration.py`` (iteration, peer, scaling;
 float64), its float32 MJX iteration (``MJX_FINGER_X64=0``), ``forward_rollout.py``
-(C MuJoCo vs MJX, N = 1 .. 4096) and ``compile_time.py``.
+(C MuJoCo vs MJX, N = 1 .. 4096), ``compile_time.py`` and the fixed-tendon section
+(``gradient_iteration.py --sections fixed --host-devices <cores>``).
 
 GPU (through the device tool; no SymPy reference there)::
 
     python bench/run_all.py --gpu --out-dir $OUT
 
 runs ``forward_rollout.py --grad`` for N = 1 .. 65536 in float64 and float32, with
-C MuJoCo's single-thread rate on the same machine as the baseline.
+C MuJoCo's single-thread rate on the same machine as the baseline, and the float64
+forward with fixed tendons (C on the same model).
 
 ``--tables FILE.json`` only prints the tables of an existing results file.
 """
@@ -195,6 +197,30 @@ def tables(res: dict) -> str:
             lines.append(f"| {float(dt) * 1e3:g} ms | {_ms(r['median_s'])} | {a['rmse_m'] * 1e3:.3f} / {a['max_m'] * 1e3:.3f} mm | "
                          f"{b['rmse_m'] * 1e3:.3f} / {b['max_m'] * 1e3:.3f} mm |")
         lines.append("")
+    fx = res.get("fixed")
+    if fx and "times" in fx:
+        lines += ["### Fixed tendons (`load_model(fixed_tendons=True)`) vs spatial, one interleaved round robin", "",
+                  "| what | median | x the thesis' approach |", "|---|---|---|"]
+        for k, t in fx["times"].items():
+            if not k.startswith("batched_"):
+                x = fx["speedup_vs_thesis"].get(k)
+                lines.append(f"| {k} | {_ms(t['median_s'])} | {'' if x is None else f'{x:.1f}x'} |")
+        for n, b in sorted(fx.get("batched_fixed", {}).items(), key=lambda kv: int(kv[0])):
+            lines.append(f"| MJX vmap N={n}, fixed ({b['devices']} device(s)) | {_ms(b['median_s'])} per batch | "
+                         f"{b['traj_per_s']:.2f}/s = {b['vs_c_peer_fixed']:.2f}x the fixed C peer |")
+        lines += ["", "fixed vs spatial: " + ", ".join(f"{k} {v:.2f}x" for k, v in fx["fixed_vs_spatial"].items())
+                  + "; gradient agreement " + ", ".join(f"{k} {v:.1e}" for k, v in
+                                                        fx["grad_rel_err_fixed_vs_spatial"].items()), ""]
+    ff = res.get("forward_fixed")
+    if ff and "mjx_forward" in ff:
+        c1 = _get(ff, "c", "rollout_1thread", default={})
+        c1 = max(v["steps_per_s"] for v in c1.values()) if c1 else None
+        lines += ["### Forward, fixed tendons (C on the same model)", "", "| N | MJX steps/s | x C 1-thread |", "|---|---|---|"]
+        for n, b in sorted(ff["mjx_forward"]["batched"].items(), key=lambda kv: int(kv[0])):
+            if "steps_per_s" in b:
+                ratio = "-" if not c1 else f"{b['steps_per_s'] / c1:.0f}x"
+                lines.append(f"| {n} | {b['steps_per_s']:.3g} | {ratio} |")
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -213,7 +239,7 @@ def main(argv=None):
     ap.add_argument("--sizes", help="override the forward sizes")
     ap.add_argument("--grad-sizes", help="override the gradient sizes")
     ap.add_argument("--time-budget", type=float, default=None)
-    ap.add_argument("--skip", default="", help="comma list of parts to skip (gradient,f32,forward,compile)")
+    ap.add_argument("--skip", default="", help="comma list of parts to skip (gradient,fixed,f32,forward,compile)")
     ap.add_argument("--tables", help="print the tables of this results file and exit")
     args = ap.parse_args(argv)
     if args.tables:
@@ -241,12 +267,20 @@ def main(argv=None):
                 res["forward_f32"] = _child("forward_rollout.py", [*common, "--no-c", *rep],
                                             f"{args.out_dir}/forward_f32.json",
                                             env_extra={"MJX_FINGER_X64": "0"})
+            if "fixed" not in skip:  # float64 forward with FS, IO, FP as fixed tendons, C on the same model
+                res["forward_fixed"] = _child("forward_rollout.py", ["--sizes", sizes, "--c-sizes", "256", "--fixed-tendons",
+                                                                     "--time-budget", budget, *rep],
+                                              f"{args.out_dir}/forward_fixed.json")
         else:
             if "gradient" not in skip:
                 bs = "1,4" if args.quick else "1,4,16,64"
                 secs = "iteration,peer" if args.quick else "iteration,peer,scaling"
                 g = _child("gradient_iteration.py", ["--sections", secs, "--batch-sizes", bs, *rep], f"{tmp}/g.json")
                 res.update({k: v for k, v in g.items() if k not in ("machine", "note", "command")})
+            if "fixed" not in skip:  # spatial vs fixed tendons, the batch split over one device per core
+                res["fixed"] = _child("gradient_iteration.py", ["--sections", "fixed", "--batch-sizes", "4,16",
+                                                                "--host-devices", str(G.n_cores()), *rep],
+                                      f"{tmp}/fx.json")["fixed"]
             if "f32" not in skip:
                 res["iteration_f32"] = _child("gradient_iteration.py", ["--sections", "iteration_mjx", *rep],
                                               f"{tmp}/g32.json", env_extra={"MJX_FINGER_X64": "0"})
