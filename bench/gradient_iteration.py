@@ -595,39 +595,37 @@ def section_fixed(repeats: int, batch_sizes) -> dict:
     thesis' approach, the C peer on both models, MJX's ``jacobian`` rule on both (1 ms;
     2 ms with refsafe off), and the vmapped batch on the fixed model (split over the
     devices with ``--host-devices``)."""
-    m, target, ctrl, p = grasp_problem()
-    mf, target_f, _, _ = grasp_problem(fixed_tendons=True)
-    m2f, target2f, ctrl2, p2 = grasp_problem(dt_s=0.002, refsafe=False, fixed_tendons=True)
-    m2, target2, _, _ = grasp_problem(dt_s=0.002, refsafe=False)
-    vg = {k: jax.jit(jax.value_and_grad(mjx_loss_fn(mm, tt, c, "jacobian")))
-          for k, (mm, tt, c) in {"spatial": (m, target, ctrl), "fixed": (mf, target_f, ctrl),
-                                 "spatial_dt2ms_norefsafe": (m2, target2, ctrl2),
-                                 "fixed_dt2ms_norefsafe": (m2f, target2f, ctrl2)}.items()}
+    problems = {"spatial": grasp_problem(), "fixed": grasp_problem(fixed_tendons=True),
+                "spatial_dt2ms_norefsafe": grasp_problem(dt_s=0.002, refsafe=False),
+                "fixed_dt2ms_norefsafe": grasp_problem(dt_s=0.002, refsafe=False, fixed_tendons=True)}
+    m, target, ctrl, p = problems["spatial"]
+    mf, target_f, _, _ = problems["fixed"]
+    vg = {k: jax.jit(jax.value_and_grad(mjx_loss_fn(mm, tt, c, "jacobian"))) for k, (mm, tt, c, _) in problems.items()}
     peers = {"spatial": CPeer(m, target, ctrl), "fixed": CPeer(mf, target_f, ctrl)}
     thesis = jax.jit(jax.value_and_grad(reference_loss_fn(m, target, ctrl)))
     calls = {"thesis_reference": lambda: thesis(p),
              **{f"c_peer_{k}": (lambda pr=pr: pr.value_and_grad(p)[0]) for k, pr in peers.items()},
-             **{f"mjx_jacobian_{k}": (lambda f=f, pp=(p2 if "dt2ms" in k else p): f(pp)) for k, f in vg.items()}}
-    sharded = jax.device_count() > 1
+             **{f"mjx_jacobian_{k}": (lambda f=f, pp=problems[k][3]: f(pp)) for k, f in vg.items()}}
     mesh = None
-    if sharded:
+    if jax.device_count() > 1:
         from mjx_finger.parallel import device_mesh
 
         mesh = device_mesh()
-    batches = {}
+    batches = {}  # n -> (jacobian chunk, devices the batch is split over)
     for n in batch_sizes:
         pb = perturbed_params(p, n)
-        if sharded and n % mesh.size == 0:
+        if mesh is not None and n % mesh.size == 0:
             fn, place, chunk = sharded_batched_value_and_grad(mf, target_f, ctrl, n, mesh)
-            pb = place(pb)
+            pb, devices = place(pb), mesh.size
         else:
-            fn, chunk = batched_value_and_grad(mf, target_f, ctrl, "jacobian", n)
-        batches[n] = (fn, pb, chunk, mesh.size if sharded and n % mesh.size == 0 else 1)
+            (fn, chunk), devices = batched_value_and_grad(mf, target_f, ctrl, "jacobian", n), 1
+        batches[n] = (chunk, devices)
         calls[f"batched_fixed_{n}"] = lambda fn=fn, pb=pb: fn(pb)
     times = time_calls(calls, repeats=repeats)
     med = {k: v["median_s"] for k, v in times.items()}
-    values = {k: float(f(p2 if "dt2ms" in k else p)[0]) for k, f in vg.items()}
-    grads = {k: f(p2 if "dt2ms" in k else p)[1] for k, f in vg.items()}
+    value_grad = {k: f(problems[k][3]) for k, f in vg.items()}
+    values = {k: float(v) for k, (v, _) in value_grad.items()}
+    grads = {k: g for k, (_, g) in value_grad.items()}
     out = {
         "setup": "full grasp target, 1 s at 1 ms (and 2 ms, refsafe off), thesis CTRNN all-ones start, "
                  f"loss '{LOSS}'; every entry timed in one interleaved round robin",
@@ -646,7 +644,7 @@ def section_fixed(repeats: int, batch_sizes) -> dict:
         "mjx_single_traj_per_s": {k: 1.0 / med[f"mjx_jacobian_{k}"] for k in ("spatial", "fixed")},
         "batched_fixed": {},
     }
-    for n, (fn, pb, chunk, devices) in batches.items():
+    for n, (chunk, devices) in batches.items():
         rate = n / med[f"batched_fixed_{n}"]
         out["batched_fixed"][str(n)] = {
             "median_s": med[f"batched_fixed_{n}"], "devices": devices, "jacobian_chunk": chunk, "traj_per_s": rate,

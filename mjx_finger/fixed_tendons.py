@@ -7,8 +7,8 @@ exactly affine in the joint angles, ``L(q) = c0 + sum_j J_j q_j``, which is what
 *fixed* tendon computes (``sum_j coef_j q_j``) without wrapping a path around 2-3
 cylinders every step.  In MJX that wrapping is a large share of the step: the 1 s grasp
 CTRNN gradient (``jacobian`` rule) costs 125.9 ms with FS, IO and FP spatial and 86.6 ms
-with them fixed on one core, the GPU forward 1.8-1.9x less (``docs/benchmarks.md``).  The ED, whose T-strings make its DIP arm depend on
-the PIP angle, stays spatial.
+with them fixed on one core, the GPU forward 1.8-1.9x less (``docs/benchmarks.md``).
+The ED, whose T-strings make its DIP arm depend on the PIP angle, stays spatial.
 
 Which tendons are converted is *measured*, not assumed: the compiled model's tendon
 Jacobian is sampled over a grid of the finger's joint ranges and a tendon is converted
@@ -94,7 +94,7 @@ def _rebuild(spec: mujoco.MjSpec, tendon, fixed_coefs: dict[str, float] | None, 
     with ``fixed_coefs`` (joint name -> coef, lengths shifted by ``offset_m``), or, with
     None, as the same spatial tendon (its path copied)."""
     attrs = {a: getattr(tendon, a) for a in _COPIED_ATTRIBUTES}
-    attrs = {a: (v.copy() if hasattr(v, "copy") else v) for a, v in attrs.items()}
+    attrs = {a: v.copy() if hasattr(v, "copy") else v for a, v in attrs.items()}  # arrays: own copies
     userdata = list(tendon.userdata)
     path = [(w.type, None if w.target is None else w.target.name,
              None if w.sidesite is None else w.sidesite.name, w.divisor, w.coef) for w in tendon.path]

@@ -268,8 +268,8 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         the joint ranges (the pulley-routed FS, IO, FP; measured on the model as built,
         after the other options) by the equivalent MuJoCo fixed tendon
         (:mod:`mjx_finger.fixed_tendons`): the same dynamics, a cheaper step (the MJX
-        gradient of the 1 s grasp 1.45x faster per CPU core, the GPU forward 1.8-1.9x).  Their lengths then carry a
-        constant offset and the renderer does not draw them.
+        gradient of the 1 s grasp 1.45x faster per CPU core, the GPU forward 1.8-1.9x).
+        Their lengths then carry a constant offset and the renderer does not draw them.
 
     Raises:
       FileNotFoundError: ``path`` does not exist.
