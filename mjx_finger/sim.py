@@ -7,10 +7,12 @@ state.  So a 1 s reference at 1 ms has 1001 force rows and 1001 samples, the
 last one at exactly 1 s (the thesis' ``interval = arange(0, tmax + dt, dt)``).
 
 Solver options (set in the MJCF, documented in ``docs/model.md``): Euler
-integrator with implicit joint damping, Newton solver with ``iterations = 1``
-(MJX's solver while-loop is not reverse-differentiable for more), float64.
-The only constraint rows are the three joint limits, so one Newton iteration
-solves them exactly while a single limit is active.
+integrator with implicit joint damping, Newton solver run to convergence
+(``iterations = 4``, the finger needs at most 2), float64.  Each step is
+:func:`mjx_finger.constraint_solve.step`: MJX's step whose constraint solve is
+differentiated at its solution (the implicit function theorem), not through the
+solver's iterations, whose derivative is wrong while a joint rests on its limit
+(``docs/gradients.md``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_finger import constants as C
+from mjx_finger import constraint_solve
 from mjx_finger.adjoint import DEFAULT_CHUNK, scan_with_jacobian_vjp
 from mjx_finger.trajectory import Trajectory
 
@@ -67,11 +70,6 @@ def check_trajectory(tr: Trajectory, max_speed_rad_s: float = MAX_JOINT_SPEED_RA
 
 def to_mjx(m: mujoco.MjModel) -> mjx.Model:
     """Put a compiled ``MjModel`` on the JAX device as an ``mjx.Model`` (a pytree)."""
-    if m.opt.iterations != 1:
-        raise SimulationError(
-            f"opt.iterations is {m.opt.iterations}; reverse-mode gradients through MJX need 1. "
-            "Set <option iterations=\"1\"/> (the bundled finger does)."
-        )
     return mjx.put_model(m)
 
 
@@ -201,7 +199,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
             qpos, qvel, warm, length, length_before = carry
             ctrl = reflex.tension(k, ctrl, length[tendons], length_before[tendons], max_force)
         d = d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
-        d = mjx.step(mx, d)
+        d = constraint_solve.step(mx, d)
         # After mjx.step, positions/lengths/forces are those of the forward pass at
         # the start of the step, i.e. of the input state (qpos, qvel).
         xz = jnp.concatenate([d.xpos[jnp.array(joint_bodies)], d.site_xpos[tip][None]], axis=0)[:, ::2]

@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from mjx_finger import constraint_solve
 from mjx_finger import constants as C
 from mjx_finger import data as D
 
@@ -493,7 +494,7 @@ def rollout_samples(mx, forces_n, frictionloss_n, qpos0, ten_ids):
         qpos, qvel, warm = carry
         ctrl, fl = x
         mk = mx.replace(tendon_frictionloss=mx.tendon_frictionloss.at[ten_ids].set(fl))
-        d = mjx.step(mk, d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl))
+        d = constraint_solve.step(mk, d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl))
         return (d.qpos, d.qvel, d.qacc_warmstart), (d.site_xpos[tip][::2], qpos)
 
     carry0 = (jnp.asarray(qpos0, d0.qpos.dtype), d0.qvel, d0.qacc_warmstart)

@@ -115,8 +115,11 @@ def build_spec() -> mujoco.MjSpec:
     spec.option.gravity = [0.0, 0.0, -C.GRAVITY_M_S2]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    spec.option.iterations = 1  # reverse-mode through MJX needs exactly one
-    spec.option.ls_iterations = 4
+    # A converged constraint solve (the finger's needs at most 2 Newton iterations: every
+    # step of the 16 CTRNN starts of docs/gradients.md in C MuJoCo); its derivative is
+    # taken at the solution (mjx_finger/constraint_solve.py), not through the iteration
+    spec.option.iterations = 4
+    spec.option.ls_iterations = 8
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
 

@@ -1,6 +1,6 @@
 <mujoco model="mjx_finger">
   <compiler angle="radian" />
-  <option timestep="0.001" gravity="0 0 -9.8" iterations="1" ls_iterations="4" />
+  <option timestep="0.001" gravity="0 0 -9.8" iterations="4" ls_iterations="8" />
   <visual>
     <global offwidth="1280" offheight="960" />
   </visual>

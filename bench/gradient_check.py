@@ -1,0 +1,142 @@
+"""The training gradients against central finite differences of the same MJX loss.
+
+Three problems, each at its default start and at starts perturbed by 0.3 or 1.0 N(0, 1)
+in the parameters the optimiser moves (a random unit direction ``v`` each):
+
+* ``grasp``: the thesis' CTRNN on the 1 s grasp, angle loss, fixed tendons (what
+  ``../shared/tools/gradient_vs_fd.py`` checks; the same starts and directions);
+* ``keystroke``: the trainer's keystroke (spline + stretch reflex, the key's contact,
+  2 ms), from its inverse-dynamics start;
+* ``sysid``: the real-finger identification's loss (path metric, the three recordings,
+  joint and sheath friction rows) w.r.t. its raw parameters, from the shipped set.
+
+A start counts as *wrong* where the loss is smooth along ``v`` (the differences at
+``eps`` 1e-5 and 1e-6 agree to 1e-3) and a rule's directional derivative is more than
+1e-3 (relative) off the difference at 1e-6: the criterion of the shared tool.
+
+    .venv/bin/python bench/gradient_check.py --problem grasp [--starts 16] [--rules jacobian,reverse]
+        [--json bench/results/gradient_check_grasp.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+import mjx_finger  # noqa: F401  (float64)
+
+EPS = (1e-5, 1e-6)
+RTOL = 1e-3
+
+
+def grasp_problem(rules):
+    from mjx_finger import losses as L
+    from mjx_finger.controllers import ThesisCTRNN
+    from mjx_finger.model import load_model
+    from mjx_finger.sim import rollout, to_mjx
+    from mjx_finger.tasks import make_task
+
+    m = load_model(fixed_tendons=True)
+    mx = to_mjx(m)
+    target = make_task("grasp", dt_s=0.001, model=m).target
+    ctl = ThesisCTRNN(n_steps=1001, dt_s=0.001)
+    flat0, unravel = ravel_pytree(ctl.init())
+
+    def loss(flat, rule):
+        return L.angles_velocities_rmse(rollout(mx, ctl.forces(unravel(flat)), gradient=rule), target)
+
+    return flat0, {r: (lambda f, r=r: loss(f, r)) for r in rules}
+
+
+def keystroke_problem(rules):
+    import tempfile
+
+    from train.loop import TrainConfig, build, initial_params
+
+    flat0 = unravel = None
+    losses = {}
+    for rule in rules:
+        setup = build(TrainConfig(task="keystroke", out=tempfile.mkdtemp(), gradient=rule, video=False))
+        if flat0 is None:
+            flat0, unravel = ravel_pytree(initial_params(setup))
+        losses[rule] = lambda f, s=setup: s.loss_fn(unravel(f))
+    return flat0, losses
+
+
+def sysid_problem(rules):
+    from mjx_finger import data as D
+    from mjx_finger import sysid as S
+
+    if rules != ["reverse"]:
+        raise SystemExit("the identification differentiates model parameters: only --rules reverse applies")
+    import pathlib
+
+    from mjx_finger.model import MODELS_DIR
+
+    problem = S.Problem()
+    recordings = list(D.load_recordings(pathlib.Path(__file__).resolve().parents[2] / "shared" / "physical").values())
+    batch = S.make_batch(recordings)
+    loss = S.loss_fn(problem, batch, S.FitConfig(metric="path"))
+    flat0, unravel = ravel_pytree(S.to_raw(S.params_from_file(MODELS_DIR / "identified_params_path.json")))
+    return flat0, {"reverse": lambda f: loss(unravel(f))[0]}
+
+
+PROBLEMS = {"grasp": grasp_problem, "keystroke": keystroke_problem, "sysid": sysid_problem}
+DEFAULT_RULES = {"grasp": "jacobian,reverse", "keystroke": "jacobian", "sysid": "reverse"}
+
+
+def check(flat0, losses, starts: int, log=print) -> dict:
+    rules = list(losses)
+    grads = {r: jax.jit(jax.grad(losses[r])) for r in rules}
+    value = jax.jit(losses[rules[0]])
+    rs = np.random.RandomState(0)
+    rows, wrong = [], 0
+    for k in range(starts):
+        flat = np.asarray(flat0) + (0 if k == 0 else (0.3 if k < 8 else 1.0) * rs.randn(flat0.size))
+        v = rs.randn(flat.size)
+        v /= np.linalg.norm(v)
+        t0 = time.perf_counter()
+        g = {r: float(np.asarray(grads[r](jnp.asarray(flat))) @ v) for r in rules}
+        fd = [(float(value(jnp.asarray(flat + e * v))) - float(value(jnp.asarray(flat - e * v)))) / (2 * e)
+              for e in EPS]
+        smooth = abs(fd[0] - fd[1]) <= RTOL * max(abs(fd[1]), 1e-12)
+        err = {r: abs(g[r] - fd[1]) / max(abs(fd[1]), 1e-12) for r in rules}
+        bad = smooth and max(err.values()) > RTOL
+        wrong += bad
+        rows.append({"start": k, "directional": g, "fd": dict(zip(map(str, EPS), fd)), "smooth": smooth,
+                     "rel_err": err, "wrong": bool(bad)})
+        log(f"start {k:2d}: " + " ".join(f"{r} {g[r]:+.6g}" for r in rules) + f" FD {fd[1]:+.6g} "
+            f"({'smooth' if smooth else 'not smooth'}; worst rel. err {max(err.values()):.1e}, "
+            f"{time.perf_counter() - t0:.0f} s){'  <-- wrong' if bad else ''}")
+    log(f"{wrong} of {starts} starts: a gradient rule off by > {RTOL:g} relative where the loss is smooth")
+    return {"starts": starts, "wrong": wrong, "rules": rules, "rows": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--problem", default="grasp", choices=sorted(PROBLEMS))
+    ap.add_argument("--starts", type=int, default=16)
+    ap.add_argument("--rules", help="comma-separated rules (default: the problem's: "
+                    + "; ".join(f"{k} {v}" for k, v in DEFAULT_RULES.items()) + ")")
+    ap.add_argument("--json", help="write the rows here")
+    args = ap.parse_args(argv)
+    rules = (args.rules or DEFAULT_RULES[args.problem]).split(",")
+    flat0, losses = PROBLEMS[args.problem](rules)
+    result = check(flat0, losses, args.starts, log=lambda s: print(s, flush=True))
+    result.update(problem=args.problem, backend=jax.default_backend(), device=jax.devices()[0].device_kind)
+    if args.json:
+        from mjx_finger.io_utils import write_json
+
+        write_json(args.json, result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
