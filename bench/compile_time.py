@@ -40,7 +40,7 @@ sys.path.insert(0, os.path.join(os.environ["BENCH_ROOT"], "bench"))
 import jax
 cache = os.environ.get("BENCH_CACHE", "")
 if cache:
-    from train.loop import enable_compilation_cache
+    from mjx_finger.train.loop import enable_compilation_cache
     enable_compilation_cache(cache)
 import gradient_iteration as G
 t_import = time.time() - T0
@@ -58,7 +58,7 @@ TRAIN_CHILD = r"""
 import os, sys, time
 T0 = float(os.environ["BENCH_T0"])
 import jax
-import train.loop as L
+import mjx_finger.train.loop as L
 _orig = L.make_update
 def _make_update(setup):
     update = _orig(setup)
@@ -75,7 +75,7 @@ def _make_update(setup):
         return out
     return wrapped
 L.make_update = _make_update
-from train.__main__ import main
+from mjx_finger.train.__main__ import main
 sys.exit(main(sys.argv[1:]))
 """
 

@@ -58,7 +58,7 @@ def grasp_problem(rules):
 def keystroke_problem(rules):
     import tempfile
 
-    from train.loop import TrainConfig, build, initial_params
+    from mjx_finger.train.loop import TrainConfig, build, initial_params
 
     flat0 = unravel = None
     losses = {}

@@ -6,6 +6,7 @@ Variants are MjSpec edits of the one ``models/finger.xml``, never copies of it.
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 import pathlib
 import warnings
@@ -15,7 +16,9 @@ import mujoco
 
 from mjx_finger import constants as C
 
-MODELS_DIR = pathlib.Path(__file__).resolve().parents[1] / "models"
+MODELS_DIR = pathlib.Path(str(importlib.resources.files("mjx_finger.models")))
+"""The model files (package data ``mjx_finger.models``: the repo's ``models/`` folder,
+mapped into the package by ``pyproject.toml``): ``finger.xml``, the identified sets."""
 FINGER_XML = MODELS_DIR / "finger.xml"
 
 

@@ -650,10 +650,10 @@ def render_video(m: mujoco.MjModel, traj: Trajectory, path, **opts) -> RenderSta
 # --------------------------------------------------------------------------- CLI
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m mjx_finger.render") -> int:
     from mjx_finger.model import load_model
 
-    p = argparse.ArgumentParser(prog="python -m mjx_finger.render", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("traj", help="trajectory .npz (Trajectory.save_npz)")
     p.add_argument("--out", required=True, help="output video, .mp4 or .gif")
     p.add_argument("--fps", type=float, default=None, help="frames/s (default 50, real time)")

@@ -127,8 +127,8 @@ def _write_outputs(out: pathlib.Path, res: dict, rec: D.Recording, label: str, v
     return files
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mjx_finger.replay",
+def main(argv=None, prog: str = "python -m mjx_finger.replay") -> int:
+    ap = argparse.ArgumentParser(prog=prog,
                                  description="Drive the model with a recording's measured forces; "
                                              "fingertip RMSE and mean error vs the measured path.")
     ap.add_argument("data", help="a recording folder <name>/ with <name>_ED/_FP/_IO/_xz.csv")

@@ -778,8 +778,8 @@ def thesis_ipj_rms_deg(ipj_deg) -> float:
 
 # --------------------------------------------------------------------------- CLI
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mjx_finger.sysid", description=__doc__.split("\n\n")[0])
+def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", required=True, help="folder holding grasp/, 0PIP/, 0MCP/, IPJ_coupling/")
     ap.add_argument("--out", required=True, help="output folder (params, MJCF, fit history)")
     ap.add_argument("--steps", type=int, default=FitConfig.steps)

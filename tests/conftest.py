@@ -43,7 +43,7 @@ def tiny_keystroke_study(tmp_path_factory):
     (metrics.json with the key metrics, keystroke.png, trajectory.npz)."""
     import json
 
-    from train.study import load_study, run_study
+    from mjx_finger.train.study import load_study, run_study
 
     tmp = tmp_path_factory.mktemp("keystroke_study")
     study_file = tmp / "tiny.json"

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from train.lbfgs import C1, C2, HostLBFGS, backtracking, zoom
+from mjx_finger.train.lbfgs import C1, C2, HostLBFGS, backtracking, zoom
 
 
 def rosenbrock(p):

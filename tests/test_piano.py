@@ -128,7 +128,7 @@ def test_key_losses(key_model, target):
 def test_trained_keystroke_writes_key_metrics(tmp_path, tiny_keystroke_study):
     """A keystroke training run's folder (the intact variant of the session's tiny study,
     written by the trainer's ``finish``) carries the key metrics and plot."""
-    from train.loop import TrainConfig, build
+    from mjx_finger.train.loop import TrainConfig, build
 
     _, study_out = tiny_keystroke_study
     out = study_out / "intact"

@@ -140,7 +140,7 @@ def test_describe_and_structure():
 
 
 def test_study_file_errors(tmp_path):
-    from train.study import StudyError, load_study
+    from mjx_finger.train.study import StudyError, load_study
 
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"name": "x", "variants": [{"name": "a", "surgery": [{"op": "cut", "tendon": "XX"}]}]}))
@@ -182,8 +182,8 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     import signal
 
     from conftest import JAX_CACHE_DIR
-    from train import loop
-    from train import study as S
+    from mjx_finger.train import loop
+    from mjx_finger.train import study as S
 
     study_file = tmp_path / "two.json"
     study_file.write_text(json.dumps({"name": "two", "variants": [

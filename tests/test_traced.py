@@ -6,7 +6,7 @@ import numpy as np
 import optax
 import pytest
 
-from train.traced import cache_key, cached_jit
+from mjx_finger.train.traced import cache_key, cached_jit
 
 
 def _problem():

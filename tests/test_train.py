@@ -160,7 +160,7 @@ def small_reference(tmp_path_factory):
 
 def _config(out, reference, **kw):
     from conftest import JAX_CACHE_DIR
-    from train.loop import TrainConfig
+    from mjx_finger.train.loop import TrainConfig
 
     # the session's compilation cache: the runs below share one stored trace (train/traced.py)
     options = dict(steps=4, video=False, cache_dir=JAX_CACHE_DIR, checkpoint_every=2, tol=0.0)
@@ -169,7 +169,7 @@ def _config(out, reference, **kw):
 
 
 def test_training_writes_every_result_and_improves(tmp_path, small_reference):
-    from train.loop import train
+    from mjx_finger.train.loop import train
 
     metrics = train(_config(tmp_path / "run", small_reference), progress=False)
     out = tmp_path / "run"
@@ -185,7 +185,7 @@ def test_training_writes_every_result_and_improves(tmp_path, small_reference):
 
 
 def test_resume_continues_to_the_same_result(tmp_path, small_reference):
-    from train.loop import train
+    from mjx_finger.train.loop import train
 
     full = train(_config(tmp_path / "full", small_reference), progress=False)
     half = _config(tmp_path / "half", small_reference)
@@ -202,7 +202,7 @@ def test_resume_continues_to_the_same_result(tmp_path, small_reference):
 
 
 def test_bad_training_options(tmp_path, small_reference):
-    from train.loop import TrainingError, train
+    from mjx_finger.train.loop import TrainingError, train
 
     with pytest.raises(ValueError, match="--steps must be >= 1"):
         train(_config(tmp_path, small_reference).__class__(task="grasp", out=str(tmp_path), steps=0), progress=False)
@@ -218,7 +218,7 @@ def test_bad_training_options(tmp_path, small_reference):
 
 
 def test_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
-    from train.__main__ import main
+    from mjx_finger.train.__main__ import main
 
     assert main(["pinch", "--out", str(tmp_path)]) == 2
     assert "unknown task 'pinch'" in capsys.readouterr().err
@@ -231,7 +231,7 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
 
     import jax.numpy as jnp
 
-    from train import loop
+    from mjx_finger.train import loop
 
     real = loop.make_update
 
@@ -261,8 +261,8 @@ def test_training_simulates_with_fixed_tendons_unless_told_otherwise(tmp_path, s
     step); the twin it draws the video with, and --spatial-tendons, keep them spatial."""
     import mujoco
 
-    from train.__main__ import parse_args
-    from train.loop import _model
+    from mjx_finger.train.__main__ import parse_args
+    from mjx_finger.train.loop import _model
 
     def fixed(m):
         return [m.tendon(i).name for i in range(m.ntendon)

@@ -31,20 +31,22 @@ import numpy as np
 
 from mjx_finger.io_utils import atomic_path
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-SOURCE_DIRS = ("mjx_finger", "train", "models")
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "optax")
 SUBDIR = "exported"
 
 
 @functools.lru_cache(maxsize=1)
 def source_digest() -> str:
-    """SHA-256 of every ``.py`` and ``.xml`` file of the package, the trainer and the models."""
+    """SHA-256 of every ``.py`` and ``.xml`` file of the package (the trainer included) and
+    of its model files (``mjx_finger.model.MODELS_DIR``)."""
+    from mjx_finger.model import MODELS_DIR
+
     h = hashlib.sha256()
-    for d in SOURCE_DIRS:
-        for path in sorted((ROOT / d).rglob("*")):
+    for label, base in (("mjx_finger", PACKAGE_DIR), ("models", MODELS_DIR)):
+        for path in sorted(base.rglob("*")):
             if path.suffix in (".py", ".xml") and "__pycache__" not in path.parts:
-                h.update(str(path.relative_to(ROOT)).encode())
+                h.update(f"{label}/{path.relative_to(base)}".encode())
                 h.update(path.read_bytes())
     return h.hexdigest()
 

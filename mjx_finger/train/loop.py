@@ -275,7 +275,7 @@ def update_fn(setup: Setup):
 
 def host_lbfgs(config: TrainConfig):
     """The trainer's L-BFGS (``train.lbfgs``): direction and line search on the host."""
-    from train.lbfgs import HostLBFGS
+    from mjx_finger.train.lbfgs import HostLBFGS
 
     return HostLBFGS(memory_size=20, linesearch=config.linesearch, max_linesearch_steps=config.linesearch_steps)
 
@@ -287,7 +287,7 @@ class HostLBFGSUpdate:
     :class:`train.traced.LazyCachedJit`'s."""
 
     def __init__(self, setup: Setup):
-        from train.traced import LazyCachedJit
+        from mjx_finger.train.traced import LazyCachedJit
 
         self.lbfgs = host_lbfgs(setup.config)
         description = dict(trace_description(setup.config), part="value_and_grad")
@@ -339,7 +339,7 @@ def make_update(setup: Setup):
     tracing and, through the compilation cache, compilation.  After the first call
     ``update.status`` says which happened (``loaded``/``exported``/``jit``).
     """
-    from train.traced import LazyCachedJit
+    from mjx_finger.train.traced import LazyCachedJit
 
     if setup.config.optimizer == "lbfgs":
         return HostLBFGSUpdate(setup)
@@ -378,7 +378,7 @@ def initial_params(setup: Setup):
 
 def _strong(tree):
     """Arrays with fixed (not weak) dtypes, so the jitted update never retraces."""
-    from train.traced import strong_dtypes
+    from mjx_finger.train.traced import strong_dtypes
 
     return strong_dtypes(tree)
 

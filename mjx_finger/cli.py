@@ -1,0 +1,42 @@
+"""``mjx-finger COMMAND ...``: one entry point for the user commands.
+
+Each command is the ``main(argv)`` of a module, also runnable as ``python -m MODULE``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "train": ("mjx_finger.train.__main__", "train tendon forces (or a controller) for a movement"),
+    "study": ("mjx_finger.train.study", "what-if tendon surgery: retrain every variant of a study file"),
+    "keystroke-analysis": ("mjx_finger.train.keystroke_analysis", "which tendons take up the piano key's load"),
+    "replay": ("mjx_finger.replay", "replay the real finger's measured forces and score the path"),
+    "sysid": ("mjx_finger.sysid", "identify the model's parameters from real-finger recordings"),
+    "render": ("mjx_finger.render", "render a saved trajectory to mp4/gif"),
+}
+
+
+def usage() -> str:
+    width = max(map(len, COMMANDS))
+    rows = "\n".join(f"  {name:<{width}}  {help_}" for name, (_, help_) in COMMANDS.items())
+    return (f"usage: mjx-finger COMMAND [options]   (mjx-finger COMMAND --help for its options)\n\n"
+            f"commands:\n{rows}\n")
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage())
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"mjx-finger: unknown command {name!r}\n\n{usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[name][0])
+    return module.main(rest, prog=f"mjx-finger {name}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

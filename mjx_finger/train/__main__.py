@@ -1,0 +1,99 @@
+"""python -m train <task> [options] --out DIR : train tendon forces for a movement."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from mjx_finger.tasks import TASKS
+
+
+def parse_args(argv=None, prog: str = "python -m train"):
+    from mjx_finger.train.loop import DEFAULT_CACHE_DIR
+
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split(":")[1].strip())
+    ap.add_argument("task", help=f"one of {', '.join(TASKS)}")
+    ap.add_argument("--out", required=True, help="run folder (results, checkpoint)")
+    ap.add_argument("--reference", help="reference file for task 'custom' (CSV/NPZ: time,x,z or time,mcp,pip,dip)")
+    ap.add_argument("--loss", help="loss spec, e.g. tip, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
+    ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn"],
+                    help="spline: smooth force profile (ours); ctrnn: the thesis' 4-neuron CTRNN")
+    ap.add_argument("--steps", type=int, help="maximum optimiser steps (default 100, keystroke 30)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"],
+                    help="lbfgs (default; L-BFGS, host-side line search around one compiled gradient) or adam (optax, clipping + cosine schedule)")
+    ap.add_argument("--linesearch", choices=["zoom", "backtracking"],
+                    help="L-BFGS line search (default: zoom)")
+    ap.add_argument("--linesearch-steps", type=int, default=20, help="most trials per line search (default 20)")
+    ap.add_argument("--lr", type=float, help="adam's peak learning rate (default 0.1 spline, 0.05 ctrnn)")
+    ap.add_argument("--dt", type=float, default=None, dest="dt_s",
+                    help="control/simulation step in s (default: 0.001, keystroke 0.002)")
+    ap.add_argument("--no-refsafe", dest="refsafe", action="store_false",
+                    help="keep the joint limits' MJCF stiffness at steps over 1 ms (MuJoCo's refsafe clamp off; "
+                         "a 2 ms grasp is then 0.37 mm RMSE off a 0.1 ms run instead of 1.45 mm)")
+    ap.add_argument("--knots-per-s", type=float, help="spline knots per second (default 40, keystroke 100)")
+    ap.add_argument("--init", default="inverse", choices=["inverse", "constant"],
+                    help="spline start: inverse (inverse kinematics + dynamics, default) or constant (2 N)")
+    ap.add_argument("--curriculum-stages", type=int, default=1,
+                    help="horizon curriculum stages (default 1 = score the whole run from the start)")
+    ap.add_argument("--tol", type=float, default=5e-5,
+                    help="stop once the loss is <= TOL (loss units; default 5e-5 = 0.05 mm for 'tip'; 0 = never)")
+    ap.add_argument("--stall-rtol", type=float,
+                    help="stop once the loss improved by less than this fraction over 5 steps "
+                         "(default 0 = never, keystroke 1e-3)")
+    ap.add_argument("--checkpoint-every", type=int, default=25)
+    key = ap.add_mutually_exclusive_group()
+    key.add_argument("--key", dest="piano_key", action="store_const", const=True,
+                     help="put the piano key in the model (default: only for keystroke)")
+    key.add_argument("--no-key", dest="piano_key", action="store_const", const=False,
+                     help="no piano key (keystroke: the same fingertip path, unloaded)")
+    reflex = ap.add_mutually_exclusive_group()
+    reflex.add_argument("--reflex", dest="reflex", action="store_const", const=True,
+                        help="close the loop with the stretch reflex around the target (default: keystroke only)")
+    reflex.add_argument("--no-reflex", dest="reflex", action="store_const", const=False,
+                        help="open loop: the controller's forces only")
+    ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "reverse"],
+                    help="how the rollout is differentiated: jacobian (per-step Jacobians + adjoint, "
+                         "default, faster) or reverse (JAX reverse mode); the same gradient")
+    ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
+                    help="simulate every tendon as a spatial (wrapping) tendon; default: the pulley-routed "
+                         "FS, IO, FP as equivalent fixed tendons (the same finger, a cheaper step)")
+    ap.add_argument("--no-video", action="store_true", help="skip the video")
+    ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pkl")
+    ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR),
+                    help="JAX compilation cache folder ('' disables; default %(default)s)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    return ap.parse_args(argv)
+
+
+def main(argv=None, prog: str = "python -m train") -> int:
+    args = parse_args(argv, prog)
+    from mjx_finger.model import ModelError
+    from mjx_finger.tasks import TaskError
+    from mjx_finger.train.loop import TrainConfig, TrainingError, train
+
+    config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=args.loss,
+                         steps=args.steps, seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
+                         refsafe=args.refsafe, knots_per_s=args.knots_per_s, reference=args.reference,
+                         curriculum_stages=args.curriculum_stages, init=args.init, tol=args.tol,
+                         checkpoint_every=args.checkpoint_every, video=not args.no_video,
+                         cache_dir=args.cache_dir, piano_key=args.piano_key,
+                         reflex=args.reflex, linesearch=args.linesearch,
+                         linesearch_steps=args.linesearch_steps, stall_rtol=args.stall_rtol,
+                         gradient=args.gradient, fixed_tendons=args.fixed_tendons)
+    try:
+        metrics = train(config, resume=args.resume, progress=not args.quiet)
+    except (TaskError, ModelError, TrainingError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if "interrupted_at_step" in metrics:
+        return 130
+    keys = ("fingertip_rmse_m", "angle_rmse_rad", "key_depth_max_m", "time_to_full_press_s", "peak_key_force_n",
+            "fs_share_pressed", "fs_share_not_pressed", "wall_s", "compile_s", "s_per_step")
+    print(" ".join(f"{k}={metrics[k]:.4g}" for k in keys if metrics.get(k) is not None))
+    print(f"results in {args.out}: metrics.json, params.npz, {', '.join(metrics['files'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
