@@ -42,8 +42,10 @@ from mujoco.mjx._src.types import ConeType, IntegratorType
 
 
 def _zones(d, jaref):
-    """Quadratic-zone mask and friction-loss force of each constraint row at ``jaref``
-    (MJX's ``solver._update_constraint`` zoning, pyramidal cone)."""
+    """Each constraint row's zone at ``jaref``, as masks (MJX's ``solver._update_constraint``
+    zoning, pyramidal cone): ``quad`` (quadratic: equality rows, violated inequality rows,
+    friction rows in stiction), ``neg``/``pos`` (friction-loss rows sliding, whose force is
+    ``+-f_loss``)."""
     impl = d._impl
     n_eq_fric = impl.ne + impl.nf
     quad = (jaref < 0).at[:n_eq_fric].set(True)
@@ -52,14 +54,16 @@ def _zones(d, jaref):
     neg = (jaref <= -r * floss) & (floss > 0)
     pos = (jaref >= r * floss) & (floss > 0)
     quad = quad & ~neg & ~pos
-    return quad.astype(jaref.dtype), neg * floss - pos * floss
+    return tuple(x.astype(jaref.dtype) for x in (quad, neg, pos))
 
 
-def _residual_and_force(m, d, qacc, quad, floss_force):
-    """``r(qacc)``, the row forces and ``J^T F`` with the zoning held fixed."""
+def _residual_and_force(m, d, qacc, zones):
+    """``r(qacc)``, the row forces and ``J^T F`` with the zoning held fixed (the friction
+    loss itself, a model parameter, keeps its derivative)."""
     impl = d._impl
+    quad, neg, pos = zones
     jaref = impl.efc_J @ qacc - impl.efc_aref
-    efc_force = -impl.efc_D * jaref * quad + floss_force
+    efc_force = -impl.efc_D * jaref * quad + (neg - pos) * impl.efc_frictionloss
     qfrc_constraint = impl.efc_J.T @ efc_force
     return _support.full_m(m, d) @ qacc - d.qfrc_smooth - qfrc_constraint, efc_force, qfrc_constraint
 
@@ -76,11 +80,11 @@ def _solve_jvp(primals, tangents):
     dm, dd = tangents
     qacc, efc_force, qfrc_constraint = _solve(m, d)
     impl = d._impl
-    quad, floss_force = _zones(d, impl.efc_J @ qacc - impl.efc_aref)
-    quad, floss_force = jax.lax.stop_gradient((quad, floss_force))
+    zones = jax.lax.stop_gradient(_zones(d, impl.efc_J @ qacc - impl.efc_aref))
+    quad = zones[0]
     # dr/dx dx with qacc held: the model's and the data's tangents (M, f_smooth, J, D, a_ref)
     _, (d_res, d_force, d_qfrc) = jax.jvp(
-        lambda m_, d_: _residual_and_force(m_, d_, qacc, quad, floss_force), (m, d), (dm, dd))
+        lambda m_, d_: _residual_and_force(m_, d_, qacc, zones), (m, d), (dm, dd))
     j_quad = impl.efc_J * (impl.efc_D * quad)[:, None]
     hessian = _support.full_m(m, d) + impl.efc_J.T @ j_quad
     hessian = 0.5 * (hessian + hessian.T)
