@@ -607,7 +607,10 @@ def write_video(frames: Iterable[np.ndarray], path, fps: float) -> int:
     if not fps > 0:
         raise RenderError(f"fps must be > 0, got {fps}")
     count = 0
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, warnings.catch_warnings():
+        # imageio-ffmpeg starts ffmpeg with subprocess (fork + exec); JAX warns on every fork
+        # that a forked *Python* child may deadlock, which an exec'd ffmpeg cannot
+        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
         if ext == ".mp4":
             writer = iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                     pixelformat="yuv420p", macro_block_size=2, quality=8,
