@@ -324,8 +324,8 @@ def trace_description(config: TrainConfig) -> dict:
     desc = {k: v for k, v in dataclasses.asdict(config).items() if k not in TRACE_IRRELEVANT}
     if config.optimizer == "lbfgs":
         desc.pop("steps")  # only Adam's schedule depends on the step count
-    if config.reference:
-        desc["reference_sha256"] = hashlib.sha256(pathlib.Path(config.reference).read_bytes()).hexdigest()
+    if config.reference:  # the file's content, not where it lies
+        desc["reference"] = hashlib.sha256(pathlib.Path(config.reference).read_bytes()).hexdigest()
     return json.loads(json.dumps(desc, default=str))
 
 
