@@ -15,7 +15,7 @@ A start counts as *wrong* where the loss is smooth along ``v`` (the differences 
 1e-3 (relative) off the difference at 1e-6: the criterion of the shared tool.
 
     .venv/bin/python bench/gradient_check.py --problem grasp [--starts 16] [--rules jacobian,reverse]
-        [--json bench/results/gradient_check_grasp.json]
+        [--solver converged|mjx-1iter] [--json bench/results/gradient_check_grasp.json]
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ EPS = (1e-5, 1e-6)
 RTOL = 1e-3
 
 
-def grasp_problem(rules):
+def grasp_problem(rules, solver="converged"):
     from mjx_finger import losses as L
     from mjx_finger.controllers import ThesisCTRNN
     from mjx_finger.model import load_model
@@ -44,6 +44,13 @@ def grasp_problem(rules):
     from mjx_finger.tasks import make_task
 
     m = load_model(fixed_tendons=True)
+    if solver == "mjx-1iter":  # as before the fix: MJX's own step and solver, one Newton iteration
+        from mujoco import mjx
+
+        from mjx_finger import constraint_solve
+
+        m.opt.iterations, m.opt.ls_iterations = 1, 4
+        constraint_solve.step = mjx.step
     mx = to_mjx(m)
     target = make_task("grasp", dt_s=0.001, model=m).target
     ctl = ThesisCTRNN(n_steps=1001, dt_s=0.001)
@@ -125,12 +132,17 @@ def main(argv=None) -> int:
     ap.add_argument("--starts", type=int, default=16)
     ap.add_argument("--rules", help="comma-separated rules (default: the problem's: "
                     + "; ".join(f"{k} {v}" for k, v in DEFAULT_RULES.items()) + ")")
+    ap.add_argument("--solver", default="converged", choices=["converged", "mjx-1iter"],
+                    help="grasp only: the project's step (converged solve, implicit derivative; default) or "
+                         "MJX's own step with one Newton iteration (what the trainer ran before the fix)")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args(argv)
     rules = (args.rules or DEFAULT_RULES[args.problem]).split(",")
-    flat0, losses = PROBLEMS[args.problem](rules)
+    if args.solver != "converged" and args.problem != "grasp":
+        ap.error("--solver applies to --problem grasp only")
+    flat0, losses = (grasp_problem(rules, args.solver) if args.problem == "grasp" else PROBLEMS[args.problem](rules))
     result = check(flat0, losses, args.starts, log=lambda s: print(s, flush=True))
-    result.update(problem=args.problem, backend=jax.default_backend(), device=jax.devices()[0].device_kind)
+    result.update(problem=args.problem, solver=args.solver, backend=jax.default_backend(), device=jax.devices()[0].device_kind)
     if args.json:
         from mjx_finger.io_utils import write_json
 

@@ -23,10 +23,14 @@ One run, one machine, three measurements (issue #8, items 1, 2 and 6):
    fixed tendons: the same finger, a cheaper step) against the spatial model, the
    thesis' approach, the C peer on both models and the vmapped batch, all in one
    interleaved round robin (not in the default sections).
+5. **solver**: the trainer's default gradient with today's step (the constraint solve
+   run to convergence, differentiated at its solution: ``docs/gradients.md``) against
+   MJX's own step with one Newton iteration (before that fix), interleaved (not in the
+   default sections).
 
 Usage::
 
-    .venv/bin/python bench/gradient_iteration.py [--sections iteration,peer,scaling,fixed]
+    .venv/bin/python bench/gradient_iteration.py [--sections iteration,peer,scaling,fixed,solver]
         [--repeats 5] [--batch-sizes 1,4,16,64] [--out bench/results/NAME.json]
 
 float32: run with ``MJX_FINGER_X64=0`` (the JSON records the dtype).  ``bench/run_all.py``
@@ -659,6 +663,38 @@ def section_fixed(repeats: int, batch_sizes) -> dict:
     return out
 
 
+def section_solver(repeats: int) -> dict:
+    """The trainer's default gradient (1 s grasp, CTRNN, 1 ms, fixed tendons, ``jacobian`` rule)
+    with the step it runs now (``constraint_solve.step``: the solve run to convergence, its
+    derivative at the solution) against MJX's own step with one Newton iteration (what it
+    ran before ``docs/gradients.md``'s fix), in one interleaved round robin, and the two
+    gradients' relative difference (they differ: the old one is wrong at limit-riding states)."""
+    from mujoco import mjx as _mjx
+
+    from mjx_finger import constraint_solve
+
+    calls, grads = {}, {}
+    for name in ("mjx_1iter", "converged_implicit"):
+        m, target, ctrl, p = grasp_problem(fixed_tendons=True)
+        saved = constraint_solve.step
+        if name == "mjx_1iter":
+            m.opt.iterations, m.opt.ls_iterations = 1, 4
+            constraint_solve.step = _mjx.step
+        try:  # traced (with the step in force) at this first call; jit keeps that trace
+            fn = jax.jit(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, "jacobian")))
+            grads[name] = block(fn(p))[1]
+        finally:
+            constraint_solve.step = saved
+        calls[name] = lambda fn=fn, p=p: fn(p)
+    t = time_calls(calls, repeats=repeats)
+    med = {k: v["median_s"] for k, v in t.items()}
+    out = {"times": t, "ms_per_gradient": {k: 1e3 * v for k, v in med.items()},
+           "converged_vs_1iter_cost": med["converged_implicit"] / med["mjx_1iter"],
+           "grad_rel_diff": tree_rel_err(grads["converged_implicit"], grads["mjx_1iter"])}
+    print(f"  ms per gradient: {out['ms_per_gradient']}; cost ratio {out['converged_vs_1iter_cost']:.3f}", flush=True)
+    return out
+
+
 def section_scaling(repeats: int, horizons=(0.5, 1.0, 2.0, 4.0), timesteps=(0.0005, 0.001, 0.002, 0.005)) -> dict:
     out = {"horizon": {}, "timestep": {}}
     for variant in ("jacobian",):
@@ -715,6 +751,8 @@ def main(argv=None):
             res[s] = section_scaling(args.repeats)
         elif s == "fixed":
             res[s] = section_fixed(args.repeats, [int(x) for x in args.batch_sizes.split(",")])
+        elif s == "solver":
+            res[s] = section_solver(args.repeats)
         else:
             raise SystemExit(f"unknown section {s}")
         res[s]["section_wall_s"] = time.perf_counter() - t0
