@@ -84,42 +84,10 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
 
     def run_bwd(res, g_samples):
         args, carries, us, ks = res
-        c_row = first_row(carries)
-        c_flat0, unravel_c = ravel_pytree(c_row)
-        c_def = jax.tree_util.tree_structure(c_row)
+        c_flat0, unravel_c = ravel_pytree(first_row(carries))
         _, unravel_u = ravel_pytree(first_row(us))
         nc = c_flat0.shape[0]
-
-        def jacobians(inp):
-            c, u, k = inp
-            c_leaves = jax.tree_util.tree_leaves(c)
-            # the inputs as flat vectors: the carry's leaves, then the per-step input
-            parts = [leaf.reshape(-1) for leaf in c_leaves] + [ravel_pytree(u)[0]]
-
-            def flat_step(xs):
-                leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
-                c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(xs[-1]), k)
-                return ravel_pytree(c2)[0], ravel_pytree(s)[0]
-
-            # The Jacobian columns, one forward-mode pass per group of inputs, the other
-            # inputs held constant: JAX then carries no tangent through the parts of the
-            # step a group does not reach (the finger's positions drive the kinematics
-            # and the tendons, its velocities, warm start and forces only the dynamics
-            # and the solver).
-            blocks = {}
-            for group in tangent_groups or (tuple(range(len(parts))),):
-                def of_group(sub, group=group):
-                    xs = list(parts)
-                    for i, x in zip(group, sub):
-                        xs[i] = x
-                    return flat_step(xs)
-
-                jac_c, jac_s = jax.jacfwd(of_group)(tuple(parts[i] for i in group))
-                for n, i in enumerate(group):
-                    blocks[i] = (jac_c[n], jac_s[n])
-            return tuple(jnp.concatenate([blocks[i][j] for i in range(len(parts))], axis=1) for j in range(2))
-
-        jc, js = _chunked_map(jacobians, (carries, us, ks), chunk or DEFAULT_CHUNK)
+        jc, js = _step_jacobians(step, args, carries, us, ks, chunk, tangent_groups)
         gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_samples)
 
         def adjoint(lam_next, inp):
@@ -133,6 +101,46 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
 
     run.defvjp(run_fwd, run_bwd)
     return run(args, carry0, us, ks)
+
+
+def _step_jacobians(step, args, carries, us, ks, chunk, tangent_groups):
+    """``(jc [T, nc, nc + nu], js [T, ns, nc + nu])``: each step's Jacobians of the next carry
+    and of the sample w.r.t. ``(carry, u)`` (flattened), in forward mode, for all steps at
+    once (``vmap`` in chunks of ``chunk`` steps), one pass per group of inputs."""
+    c_row = first_row(carries)
+    c_def = jax.tree_util.tree_structure(c_row)
+    _, unravel_u = ravel_pytree(first_row(us))
+
+    def jacobians(inp):
+        c, u, k = inp
+        c_leaves = jax.tree_util.tree_leaves(c)
+        # the inputs as flat vectors: the carry's leaves, then the per-step input
+        parts = [leaf.reshape(-1) for leaf in c_leaves] + [ravel_pytree(u)[0]]
+
+        def flat_step(xs):
+            leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
+            c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(xs[-1]), k)
+            return ravel_pytree(c2)[0], ravel_pytree(s)[0]
+
+        # The Jacobian columns, one forward-mode pass per group of inputs, the other
+        # inputs held constant: JAX then carries no tangent through the parts of the
+        # step a group does not reach (the finger's positions drive the kinematics
+        # and the tendons, its velocities, warm start and forces only the dynamics
+        # and the solver).
+        blocks = {}
+        for group in tangent_groups or (tuple(range(len(parts))),):
+            def of_group(sub, group=group):
+                xs = list(parts)
+                for i, x in zip(group, sub):
+                    xs[i] = x
+                return flat_step(xs)
+
+            jac_c, jac_s = jax.jacfwd(of_group)(tuple(parts[i] for i in group))
+            for n, i in enumerate(group):
+                blocks[i] = (jac_c[n], jac_s[n])
+        return tuple(jnp.concatenate([blocks[i][j] for i in range(len(parts))], axis=1) for j in range(2))
+
+    return _chunked_map(jacobians, (carries, us, ks), chunk or DEFAULT_CHUNK)
 
 
 def first_row(stacked):
@@ -157,3 +165,78 @@ def _chunked_map(fn, xs, chunk: int):
 
     out = jax.lax.map(jax.vmap(fn), jax.tree_util.tree_map(split, xs))
     return jax.tree_util.tree_map(lambda y: y.reshape((n_chunks * size,) + y.shape[2:])[:n], out)
+
+
+def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callable, args, theta, carry0,
+                                       hidden0, xs, ks, chunk: int | None = None, tangent_groups=None):
+    """A closed-loop rollout whose reverse rule is the adjoint recursion: the physics' step
+    Jacobians in forward mode (all steps at once, as :func:`scan_with_jacobian_vjp`), the
+    policy's derivatives by its own VJP, one step at a time in the backward scan.
+
+    Per step ``k``::
+
+        u_k, h_{k+1}, p_k = policy_step(theta, c_k, h_k, x_k)   # the controller (small, cheap)
+        c_{k+1}, s_k      = phys_step(args, c_k, u_k, k_k)       # the physics (large)
+
+    ``c`` the physics' carry, ``h`` the policy's own state (e.g. a recurrent network's),
+    ``x_k`` per-step inputs of the policy (the reference ahead), ``p_k`` per-step samples of
+    the policy (e.g. its output).  Returns the stacked samples ``(s [T, ...], p [T, ...])``.
+
+    Gradients flow to ``theta``, ``carry0`` and ``hidden0``; none to ``args``, ``xs`` or
+    ``ks``.  With ``lam`` = dL/dc_{k+1} and ``eta`` = dL/dh_{k+1}, the backward step is::
+
+        mu_k   = B_k^T lam + D_k^T gs_k                          # dL/du_k through the physics
+        (dtheta_k, lam_c, eta_k) = vjp(policy_step)(mu_k, eta, gp_k)
+        lam_k  = A_k^T lam + C_k^T gs_k + lam_c
+
+    (``A..D`` as in :func:`scan_with_jacobian_vjp`).  The physics never sees the policy's
+    parameters as tangents, so its forward-mode pass costs what the open-loop rule's does.
+    ``tangent_groups`` index ``carry leaves + [u]`` as there.
+    """
+    def forward(args, theta, carry0, hidden0, xs, ks, keep: bool):
+        def body(state, inp):
+            c, h = state
+            x, k = inp
+            u, h2, p = policy_step(theta, c, h, x)
+            c2, s = phys_step(args, c, u, k)
+            return (c2, h2), ((s, p), (c, h, u)) if keep else (s, p)
+
+        return jax.lax.scan(body, (carry0, hidden0), (xs, ks))[1]
+
+    @jax.custom_vjp
+    def run(args, theta, carry0, hidden0, xs, ks):
+        return forward(args, theta, carry0, hidden0, xs, ks, keep=False)
+
+    def run_fwd(args, theta, carry0, hidden0, xs, ks):
+        samples, (cs, hs, us) = forward(args, theta, carry0, hidden0, xs, ks, keep=True)
+        return samples, (args, theta, cs, hs, us, xs, ks)
+
+    def run_bwd(res, g):
+        args, theta, cs, hs, us, xs, ks = res
+        g_s, g_p = g
+        c_row = first_row(cs)
+        c_flat0, unravel_c = ravel_pytree(c_row)
+        nc = c_flat0.shape[0]
+        jc, js = _step_jacobians(phys_step, args, cs, us, ks, chunk, tangent_groups)
+        gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_s)
+
+        def adjoint(state, inp):
+            lam, eta, d_theta = state
+            jc_k, js_k, gs_k, gp_k, c_k, h_k, x_k = inp
+            lam_phys = jc_k[:, :nc].T @ lam + js_k[:, :nc].T @ gs_k
+            mu = jc_k[:, nc:].T @ lam + js_k[:, nc:].T @ gs_k
+            _, pull = jax.vjp(lambda th, c, h: policy_step(th, c, h, x_k), theta, c_k, h_k)
+            u_row = first_row(us)
+            dth, dc, dh = pull((ravel_pytree(u_row)[1](mu), eta, gp_k))
+            lam_next = lam_phys + ravel_pytree(dc)[0]
+            d_theta = jax.tree_util.tree_map(jnp.add, d_theta, dth)
+            return (lam_next, dh, d_theta), None
+
+        zeros_theta = jax.tree_util.tree_map(jnp.zeros_like, theta)
+        eta0 = jax.tree_util.tree_map(jnp.zeros_like, first_row(hs))
+        (lam0, eta_0, d_theta), _ = jax.lax.scan(
+            adjoint, (jnp.zeros_like(c_flat0), eta0, zeros_theta), (jc, js, gs, g_p, cs, hs, xs), reverse=True)
+        return None, d_theta, unravel_c(lam0), eta_0, None, None
+
+    run.defvjp(run_fwd, run_bwd)
+    return run(args, theta, carry0, hidden0, xs, ks)

@@ -10,6 +10,8 @@ import sys
 
 COMMANDS = {
     "train": ("mjx_finger.train.__main__", "train tendon forces (or a controller) for a movement"),
+    "policy": ("mjx_finger.train.policy:main_policy", "train the closed-loop tracking policy on random movements"),
+    "track": ("mjx_finger.train.track", "track a fingertip or joint-angle path with the (shipped) policy"),
     "study": ("mjx_finger.train.study", "what-if tendon surgery: retrain every variant of a study file"),
     "keystroke-analysis": ("mjx_finger.train.keystroke_analysis", "which tendons take up the piano key's load"),
     "replay": ("mjx_finger.replay", "replay the real finger's measured forces and score the path"),
@@ -34,8 +36,8 @@ def main(argv=None) -> int:
     if name not in COMMANDS:
         print(f"mjx-finger: unknown command {name!r}\n\n{usage()}", file=sys.stderr)
         return 2
-    module = importlib.import_module(COMMANDS[name][0])
-    return module.main(rest, prog=f"mjx-finger {name}")
+    module, _, func = COMMANDS[name][0].partition(":")
+    return getattr(importlib.import_module(module), func or "main")(rest, prog=f"mjx-finger {name}")
 
 
 if __name__ == "__main__":

@@ -51,6 +51,23 @@ def _np(traj: Trajectory | None) -> Trajectory | None:
     return traj
 
 
+def plot_histogram(values, path, *, xlabel: str, title: str, bins: int = 30) -> pathlib.Path:
+    """A histogram of ``values [N]`` (e.g. each held-out movement's error), median marked."""
+    values = np.asarray(values, dtype=float).ravel()
+    fig = _figure()
+    ax = fig.add_subplot()
+    finite = values[np.isfinite(values)]
+    ax.hist(finite, bins=bins, color="#4477aa", alpha=0.85)
+    if finite.size:
+        ax.axvline(np.median(finite), color="k", ls="--", lw=1.2, label=f"median {np.median(finite):.3g}")
+        ax.legend()
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("count")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
 def plot_loss(losses, path, *, title: str = "training loss", log: bool | None = None) -> pathlib.Path:
     """Loss against iteration.
 

@@ -17,6 +17,8 @@ solver's iterations, whose derivative is wrong while a joint rests on its limit
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -183,12 +185,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     qpos0 = d0.qpos if qpos0 is None else jnp.asarray(qpos0, d0.qpos.dtype)
     qvel0 = d0.qvel if qvel0 is None else jnp.asarray(qvel0, d0.qvel.dtype)
 
-    tip = mjx.name2id(mx, mujoco.mjtObj.mjOBJ_SITE, "fingertip")
-    joint_bodies = [mjx.name2id(mx, mujoco.mjtObj.mjOBJ_BODY, b) for b in C.BODIES]
-    finger_qadr = np.array([mx.jnt_qposadr[mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in C.JOINTS])
-    finger_vadr = np.array([mx.jnt_dofadr[mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in C.JOINTS])
-    key = mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, KEY_JOINT)
-    tendons = np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_TENDON, t) for t in C.TENDONS])
+    ids = FingerIds.of(mx)
     max_force = mx.actuator_ctrlrange[:, 1]
 
     def step(args, carry, ctrl, k):
@@ -197,13 +194,8 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
             qpos, qvel, warm = carry
         else:
             qpos, qvel, warm, length, length_before = carry
-            ctrl = reflex.tension(k, ctrl, length[tendons], length_before[tendons], max_force)
-        d = d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
-        d = constraint_solve.step(mx, d)
-        # After mjx.step, positions/lengths/forces are those of the forward pass at
-        # the start of the step, i.e. of the input state (qpos, qvel).
-        xz = jnp.concatenate([d.xpos[jnp.array(joint_bodies)], d.site_xpos[tip][None]], axis=0)[:, ::2]
-        sample = (qpos, qvel, xz, d.ten_length, d.actuator_force)
+            ctrl = reflex.tension(k, ctrl, length[ids.tendons], length_before[ids.tendons], max_force)
+        d, sample = step_and_sample(mx, d0, ids, qpos, qvel, warm, ctrl)
         if reflex is None:
             return (d.qpos, d.qvel, d.qacc_warmstart), sample
         return (d.qpos, d.qvel, d.qacc_warmstart, d.ten_length, length), sample
@@ -215,25 +207,76 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     ks = jnp.arange(n)
     args = (mx, reflex, d0)  # the step's constants (no gradient to them with "jacobian")
     if gradient == "jacobian":
-        # qpos apart (it alone drives the kinematics and tendons), every other carry leaf and
-        # the forces in a second forward-mode pass: 1.4x faster than one pass on the CPU
-        groups = ((0,), tuple(range(1, len(carry0) + 1)))
         samples = scan_with_jacobian_vjp(step, args, carry0, forces_n, ks, chunk=jacobian_chunk,
-                                         tangent_groups=groups)
+                                         tangent_groups=tangent_groups(len(carry0)))
     else:
         samples = jax.lax.scan(lambda c, x: step(args, c, *x), carry0, (forces_n, ks))[1]
+    return trajectory_from_samples(mx, ids, samples)
+
+
+def tangent_groups(n_carry: int):
+    """The ``jacobian`` rule's forward-mode passes: qpos apart (it alone drives the kinematics
+    and the tendons), every other carry leaf and the forces in a second pass (1.4x faster
+    than one pass on the CPU)."""
+    return ((0,), tuple(range(1, n_carry + 1)))
+
+
+@dataclasses.dataclass(frozen=True)
+class FingerIds:
+    """Static indices into an MJX model's arrays (numpy; built once per model structure)."""
+
+    tip_site: int
+    joint_bodies: np.ndarray  # MCP, PIP, DIP bodies
+    qadr: np.ndarray  # finger joints' qpos addresses
+    vadr: np.ndarray  # finger joints' qvel addresses
+    key_qadr: int | None  # the piano key's qpos address, None without a key
+    tendons: np.ndarray  # FS, IO, FP, ED tendon ids
+
+    @classmethod
+    def of(cls, mx: mjx.Model) -> "FingerIds":
+        def jid(name):
+            return mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        key = jid(KEY_JOINT)
+        return cls(
+            tip_site=mjx.name2id(mx, mujoco.mjtObj.mjOBJ_SITE, "fingertip"),
+            joint_bodies=np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_BODY, b) for b in C.BODIES]),
+            qadr=np.array([mx.jnt_qposadr[jid(j)] for j in C.JOINTS]),
+            vadr=np.array([mx.jnt_dofadr[jid(j)] for j in C.JOINTS]),
+            key_qadr=int(mx.jnt_qposadr[key]) if key >= 0 else None,
+            tendons=np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_TENDON, t) for t in C.TENDONS]),
+        )
+
+
+def step_and_sample(mx, d0, ids: FingerIds, qpos, qvel, warm, ctrl, qfrc_applied=None):
+    """One step from ``(qpos, qvel)`` (warm start ``warm``) under actuator controls ``ctrl``
+    (N): ``(d_next, sample)``, the sample being the *input* state's ``(qpos, qvel, joints and
+    tip x-z [4, 2], tendon lengths, actuator forces)`` (after the step, MJX's positions,
+    lengths and forces are those of the forward pass at its start).  ``qfrc_applied``
+    ``[nv]``: generalised forces applied during the step (N m; a push)."""
+    d = d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
+    if qfrc_applied is not None:
+        d = d.replace(qfrc_applied=qfrc_applied)
+    d = constraint_solve.step(mx, d)
+    xz = jnp.concatenate([d.xpos[jnp.array(ids.joint_bodies)], d.site_xpos[ids.tip_site][None]], axis=0)[:, ::2]
+    return d, (qpos, qvel, xz, d.ten_length, d.actuator_force)
+
+
+def trajectory_from_samples(mx, ids: FingerIds, samples) -> Trajectory:
+    """The :class:`Trajectory` of stacked :func:`step_and_sample` samples ``[T, ...]``."""
     qpos, qvel, xz, ten_len, act_force = samples
+    n = qpos.shape[0]
     return Trajectory(
         time_s=jnp.arange(n, dtype=qpos.dtype) * mx.opt.timestep,
         qpos=qpos,
         qvel=qvel,
-        q_rad=qpos[:, finger_qadr],
-        qdot_rad_s=qvel[:, finger_vadr],
+        q_rad=qpos[:, ids.qadr],
+        qdot_rad_s=qvel[:, ids.vadr],
         tip_xz_m=xz[:, -1],
         joints_xz_m=xz,
         tendon_length_m=ten_len,
         tendon_force_n=act_force,
-        key_depth_m=-qpos[:, int(mx.jnt_qposadr[key])] if key >= 0 else None,
+        key_depth_m=-qpos[:, ids.key_qadr] if ids.key_qadr is not None else None,
     )
 
 
@@ -249,12 +292,15 @@ def rollout_checked(mx: mjx.Model, forces_n, qpos0=None, qvel0=None,
 
 
 def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
-              max_speed_rad_s: float = MAX_JOINT_SPEED_RAD_S, reflex=None) -> Trajectory:
+              max_speed_rad_s: float = MAX_JOINT_SPEED_RAD_S, reflex=None, control=None) -> Trajectory:
     """The same rollout with C MuJoCo (``mj_step``), for checks and as a baseline.
 
     Raises :class:`SimulationError` at the step where the simulation diverges (a
     speed above ``max_speed_rad_s``, a NaN/inf state, or MuJoCo's own bad-acceleration
-    reset), instead of returning the numbers.  ``reflex``: as in :func:`rollout`."""
+    reset), instead of returning the numbers.  ``reflex``: as in :func:`rollout`.
+    ``control``: a closed-loop hook ``control(k, data) -> ctrl [nu]`` called before step
+    ``k`` with the ``MjData`` (the state at ``t = k dt``; it may also set
+    ``data.qfrc_applied``); its result replaces force row ``k``."""
     check_forces(forces_n, nu=m.nu)
     f = np.asarray(forces_n, dtype=np.float64)
     d = mujoco.MjData(m)
@@ -276,6 +322,8 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
     for k, ctrl in enumerate(f):
         if reflex is not None:
             ctrl = reflex.tension(k, ctrl, length, length_before, max_force, xp=np)
+        if control is not None:
+            ctrl = control(k, d)
         d.ctrl[:] = ctrl
         qpos, qvel = d.qpos.copy(), d.qvel.copy()
         mujoco.mj_step(m, d)

@@ -12,7 +12,8 @@ def parse_args(argv=None, prog: str = "python -m train"):
     from mjx_finger.train.loop import DEFAULT_CACHE_DIR
 
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.split(":")[1].strip())
-    ap.add_argument("task", help=f"one of {', '.join(TASKS)}")
+    ap.add_argument("task", help=f"one of {', '.join(TASKS)} (or the commands 'policy' and 'track': "
+                                 "python -m train policy --help)")
     ap.add_argument("--out", required=True, help="run folder (results, checkpoint)")
     ap.add_argument("--reference", help="reference file for task 'custom' (CSV/NPZ: time,x,z or time,mcp,pip,dip)")
     ap.add_argument("--loss", help="loss spec, e.g. tip, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
@@ -66,7 +67,17 @@ def parse_args(argv=None, prog: str = "python -m train"):
     return ap.parse_args(argv)
 
 
+SUBCOMMANDS = {"policy": "mjx_finger.train.policy:main_policy", "track": "mjx_finger.train.track:main"}
+"""``python -m train policy ...`` / ``track ...``: the closed-loop policy's own commands."""
+
+
 def main(argv=None, prog: str = "python -m train") -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in SUBCOMMANDS:
+        import importlib
+
+        module, func = SUBCOMMANDS[argv[0]].split(":")
+        return getattr(importlib.import_module(module), func)(argv[1:], prog=f"{prog} {argv[0]}")
     args = parse_args(argv, prog)
     from mjx_finger.model import ModelError
     from mjx_finger.tasks import TaskError

@@ -1,0 +1,147 @@
+"""A distribution of movements the finger can make: its own paths under random smooth forces.
+
+A movement is what the model itself does under a random force profile: each tendon's
+tension is ``max_force_n * sigmoid(spline(t))``, a Catmull-Rom spline through knots
+``knots_per_s`` apart whose logits are drawn i.i.d. from ``N(logit_mean, logit_std)``
+(median tension ``40 sigmoid(-1.5) = 7.3 N``; one knot in ten above 28 N).  With
+probability ``rest_start_fraction`` it starts from the straight finger at rest (as the
+thesis' tasks do); otherwise from the state the same forces reach after a random lead-in
+of up to ``lead_in_s`` (a random posture, moving).  Durations are uniform in
+``duration_s``.  Every movement is simulated with C MuJoCo on the given model, so each
+is reachable by construction.
+
+Movements are drawn from a seed; the policy trainer keeps the training seed and the
+held-out seed apart (``mjx_finger.train.policy``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from mjx_finger import constants as C
+from mjx_finger.controllers import catmull_rom_basis
+
+
+@dataclasses.dataclass(frozen=True)
+class MovementDistribution:
+    """How movements are drawn (see the module docstring).  Times in s, forces in N."""
+
+    duration_s: tuple[float, float] = (0.5, 2.0)
+    dt_s: float = 0.001
+    knots_per_s: float = 6.0
+    logit_mean: float = -1.5
+    logit_std: float = 1.5
+    rest_start_fraction: float = 0.25
+    lead_in_s: float = 0.5
+    max_force_n: float = C.MAX_TENDON_FORCE_N
+
+
+@dataclasses.dataclass(frozen=True)
+class Movements:
+    """A padded batch of ``B`` movements of at most ``T`` samples (sample ``k`` at ``k dt``).
+
+    Attributes:
+      n_samples: ``[B]`` each movement's samples (its rows past that repeat the last one).
+      qpos0, qvel0: ``[B, nq]``, ``[B, nv]`` start states.
+      tip_xz_m: ``[B, T, 2]`` fingertip paths (m), the references to track.
+      q_rad: ``[B, T, 3]``, qdot_rad_s ``[B, T, 3]`` the joint states along them.
+      forces_n: ``[B, T, 4]`` the tensions that made them (N; FS, IO, FP, ED).
+      dt_s: the step (s).
+    """
+
+    n_samples: np.ndarray
+    qpos0: np.ndarray
+    qvel0: np.ndarray
+    tip_xz_m: np.ndarray
+    q_rad: np.ndarray
+    qdot_rad_s: np.ndarray
+    forces_n: np.ndarray
+    dt_s: float
+
+    def __len__(self) -> int:
+        return len(self.n_samples)
+
+    @property
+    def mask(self) -> np.ndarray:
+        """``[B, T]`` 1 on each movement's own samples, 0 on the padding."""
+        return (np.arange(self.tip_xz_m.shape[1])[None, :] < self.n_samples[:, None]).astype(float)
+
+    def take(self, idx) -> "Movements":
+        idx = np.asarray(idx)
+        return dataclasses.replace(self, **{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)
+                                            if f.name != "dt_s"})
+
+
+def random_forces(rng: np.random.Generator, n_steps: int, dist: MovementDistribution) -> np.ndarray:
+    """One random smooth force profile ``[n_steps, 4]`` (N)."""
+    n_knots = max(4, int(round((n_steps - 1) * dist.dt_s * dist.knots_per_s)) + 1)
+    logits = rng.normal(dist.logit_mean, dist.logit_std, size=(n_knots, 4))
+    return dist.max_force_n / (1.0 + np.exp(-catmull_rom_basis(n_steps, n_knots) @ logits))
+
+
+def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistribution = MovementDistribution(),
+                     progress: bool = False) -> Movements:
+    """``n`` movements drawn from ``dist`` with ``seed``, simulated with C MuJoCo on ``m``
+    (``mujoco.rollout``: all of them in one call per round, no Python per step).  A draw
+    whose simulation diverges (none at the defaults) is drawn again."""
+    from mujoco import rollout
+
+    from mjx_finger.policy import fingertip_xz_m
+    from mjx_finger.sim import MAX_JOINT_SPEED_RAD_S
+
+    if abs(m.opt.timestep - dist.dt_s) > 1e-12:
+        raise ValueError(f"the model's timestep {m.opt.timestep} s differs from the distribution's {dist.dt_s} s")
+    if m.nq != 3:
+        raise ValueError("movements are drawn for the bare finger (3 joints, no piano key)")
+    rng = np.random.default_rng(seed)
+    lo, hi = dist.duration_s
+    t_max = int(round(hi / dist.dt_s)) + 1
+    lengths = (float(m.body("middle").pos[0]), float(m.body("distal").pos[0]), float(m.site("fingertip").pos[0]))
+    data = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, data, state0, spec)
+    rows = []
+    while len(rows) < n:
+        draws = []
+        for _ in range(n - len(rows)):
+            n_move = int(round(rng.uniform(lo, hi) / dist.dt_s)) + 1
+            n_lead = 0 if rng.random() < dist.rest_start_fraction else int(rng.integers(1, int(dist.lead_in_s / dist.dt_s)))
+            draws.append((n_lead, n_move, random_forces(rng, n_lead + n_move, dist)))
+        width = max(a + b for a, b, _ in draws)
+        ctrl = np.stack([np.concatenate([f, np.repeat(f[-1:], width - len(f), axis=0)]) for *_, f in draws])
+        states, _ = rollout.rollout(m, data, np.repeat(state0[None], len(draws), axis=0), ctrl)
+        # states[:, k] is the state after step k; prepend the start: sample k = the state at k dt
+        qpos = np.concatenate([np.repeat(state0[None, None, 1:1 + m.nq], len(draws), 0), states[:, :, 1:1 + m.nq]], 1)
+        qvel = np.concatenate([np.repeat(state0[None, None, 1 + m.nq:1 + m.nq + m.nv], len(draws), 0),
+                               states[:, :, 1 + m.nq:1 + m.nq + m.nv]], 1)
+        for j, (n_lead, n_move, forces) in enumerate(draws):
+            s = slice(n_lead, n_lead + n_move)
+            q, qd = qpos[j, s], qvel[j, s]
+            if not (np.all(np.isfinite(q)) and np.all(np.abs(qd) <= MAX_JOINT_SPEED_RAD_S)):
+                continue  # diverged: drawn again
+            rows.append((n_move, q[0], qd[0], fingertip_xz_m(q, lengths, xp=np), q, qd, forces[s]))
+    rows = rows[:n]
+
+    def pad(x):
+        return np.concatenate([x, np.repeat(x[-1:], t_max - len(x), axis=0)])
+
+    return Movements(
+        n_samples=np.array([r[0] for r in rows]),
+        qpos0=np.stack([r[1] for r in rows]), qvel0=np.stack([r[2] for r in rows]),
+        tip_xz_m=np.stack([pad(r[3]) for r in rows]), q_rad=np.stack([pad(r[4]) for r in rows]),
+        qdot_rad_s=np.stack([pad(r[5]) for r in rows]), forces_n=np.stack([pad(r[6]) for r in rows]),
+        dt_s=dist.dt_s)
+
+
+def windows(moves: Movements, rng: np.random.Generator, n: int, window_steps: int, lookahead_steps: int):
+    """``n`` random training windows: ``(movement index [n], start sample [n])``, each window
+    ``window_steps`` long inside its movement (movements shorter than that start at 0);
+    the reference a window needs runs ``lookahead_steps`` further (clamped to the movement)."""
+    i = rng.integers(0, len(moves), size=n)
+    last_start = np.maximum(moves.n_samples[i] - window_steps, 0)
+    s = (rng.random(n) * (last_start + 1)).astype(int)
+    return i, s

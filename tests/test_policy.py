@@ -1,0 +1,161 @@
+"""The closed-loop tracking policy: network, closed-loop rollouts (MJX and C), its gradient
+against finite differences, the movement distribution, files, the trainer and ``track``."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.flatten_util import ravel_pytree
+
+from conftest import JAX_CACHE_DIR
+
+
+@pytest.fixture(scope="module")
+def small_policy():
+    from mjx_finger.policy import TrackingPolicy
+
+    policy = TrackingPolicy(hidden=6, mlp=(8,), lookahead_steps=(0, 5, 20))
+    return policy, policy.init(jax.random.PRNGKey(3))
+
+
+@pytest.fixture(scope="module")
+def fixed_model():
+    from mjx_finger.model import load_model
+
+    return load_model(fixed_tendons=True)
+
+
+def _grasp_reference(m, n):
+    from mjx_finger.sim import rollout_c
+
+    return np.asarray(rollout_c(m, np.tile([0.0, 0.0, 10.0, 0.0], (n, 1))).tip_xz_m)
+
+
+def test_network_is_the_same_in_numpy_and_jax(small_policy):
+    policy, params = small_policy
+    rng = np.random.default_rng(0)
+    window = rng.normal(0.1, 0.05, (3, 2))
+    obs_j = policy.observe(jnp.array([0.3, 0.5, 0.2]), jnp.array([1.0, -2.0, 0.5]), jnp.asarray(window))
+    obs_n = policy.observe(np.array([0.3, 0.5, 0.2]), np.array([1.0, -2.0, 0.5]), window, xp=np)
+    np.testing.assert_allclose(obs_n, obs_j, rtol=0, atol=1e-14)
+    h = rng.normal(size=policy.hidden)
+    f_j, h_j = policy.apply(params, obs_j, jnp.asarray(h))
+    f_n, h_n = policy.apply(jax.tree_util.tree_map(np.asarray, params), obs_n, h, xp=np)
+    np.testing.assert_allclose(f_n, f_j, rtol=1e-13, atol=1e-12)  # measured 3.6e-15 N
+    np.testing.assert_allclose(h_n, h_j, rtol=1e-13, atol=1e-14)
+    assert np.all((f_n > 0) & (f_n < policy.max_force_n))
+    # the observation's fingertip is the model's: planar kinematics vs MuJoCo at a bent posture
+    from mjx_finger.policy import fingertip_xz_m
+
+    np.testing.assert_allclose(fingertip_xz_m(np.array([0.5, 0.7, 0.3]), policy.segment_lengths_m, xp=np),
+                               [0.11462954, -0.15285478], atol=1e-8)
+
+
+def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(small_policy, fixed_model):
+    """The MJX closed loop equals the C one step for step, and the ``jacobian`` rule's gradient
+    (physics Jacobians in forward mode, the policy's VJP per step) is the slope of the loss."""
+    from mjx_finger.closed_loop import rollout_policy, rollout_policy_c
+    from mjx_finger.sim import to_mjx
+
+    policy, params = small_policy
+    m = fixed_model
+    mx = to_mjx(m)
+    ref = _grasp_reference(m, 60)
+    push = np.zeros((60, m.nv))
+    push[30:35, :3] = 0.05  # a 5 ms push: the closed loop must see the same perturbation in both
+    flat, unravel = ravel_pytree(params)
+
+    def loss(f, rule):
+        tr = rollout_policy(mx, policy, unravel(f), ref, push_qfrc=push, gradient=rule)
+        return jnp.mean(jnp.sum((tr.tip_xz_m - ref) ** 2, axis=-1)) / 1e-4, tr
+
+    value_grad = jax.jit(jax.value_and_grad(lambda f: loss(f, "jacobian"), has_aux=True))
+    (value, tr), grad = value_grad(flat)
+    tr_c = rollout_policy_c(m, policy, params, ref, push_qfrc=push)
+    np.testing.assert_allclose(np.asarray(tr.tip_xz_m), tr_c.tip_xz_m, rtol=0, atol=1e-12)  # measured 5.6e-17 m
+    np.testing.assert_allclose(np.asarray(tr.tendon_force_n), tr_c.tendon_force_n, rtol=0, atol=1e-10)
+    v = np.random.default_rng(1).normal(size=flat.size)
+    v /= np.linalg.norm(v)
+    f_value = jax.jit(lambda f: loss(f, "jacobian")[0])
+    fd = [(float(f_value(flat + e * v)) - float(f_value(flat - e * v))) / (2 * e) for e in (1e-5, 1e-6)]
+    assert abs(fd[0] - fd[1]) <= 1e-4 * abs(fd[1])  # smooth along v
+    assert float(grad @ v) == pytest.approx(fd[1], rel=1e-5)  # measured ~3e-8 relative (150 steps, scratch)
+
+
+def test_movements_are_reachable_reproducible_and_held_out_apart(fixed_model):
+    from mjx_finger.movements import MovementDistribution, sample_movements
+    from mjx_finger.sim import rollout_c
+
+    dist = MovementDistribution(duration_s=(0.1, 0.2), lead_in_s=0.1)
+    a = sample_movements(fixed_model, 6, seed=4, dist=dist)
+    b = sample_movements(fixed_model, 6, seed=4, dist=dist)
+    c = sample_movements(fixed_model, 6, seed=5, dist=dist)
+    np.testing.assert_array_equal(a.tip_xz_m, b.tip_xz_m)
+    assert not np.allclose(a.tip_xz_m, c.tip_xz_m)
+    assert set(a.n_samples) <= set(range(101, 202)) and a.tip_xz_m.shape == (6, 201, 2)
+    assert np.all(a.forces_n >= 0) and np.all(a.forces_n <= 40)
+    # each path is what the model does under its forces from its start state
+    for i in range(6):
+        n = a.n_samples[i]
+        tr = rollout_c(fixed_model, a.forces_n[i, :n], qpos0=a.qpos0[i], qvel0=a.qvel0[i])
+        np.testing.assert_allclose(tr.tip_xz_m, a.tip_xz_m[i, :n], atol=1e-12)
+
+
+def test_policy_files_round_trip_and_bad_folders_are_clear_errors(small_policy, tmp_path):
+    from mjx_finger.policy import PolicyError, TrackingPolicy, load_policy, save_policy
+
+    policy, params = small_policy
+    save_policy(tmp_path / "p", policy, params, meta={"note": "test"})
+    policy2, params2, meta = load_policy(tmp_path / "p")
+    assert policy2 == policy and meta == {"note": "test"}
+    for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(params2)):
+        np.testing.assert_array_equal(np.asarray(a), b)
+    with pytest.raises(PolicyError, match="not a policy folder"):
+        load_policy(tmp_path)
+    cfg = json.loads((tmp_path / "p" / "policy.json").read_text())
+    cfg["hidden"] = 7
+    (tmp_path / "p" / "policy.json").write_text(json.dumps(cfg))
+    with pytest.raises(PolicyError, match="shape"):
+        load_policy(tmp_path / "p")
+    with pytest.raises(PolicyError, match="not a TrackingPolicy"):
+        TrackingPolicy.from_config({"kind": "Other"})
+
+
+def test_shipped_policy_tracks_the_thesis_grasp(tmp_path):
+    """The shipped policy (models/policy) tracks the grasp zero-shot, with no compilation."""
+    from mjx_finger.train.track import main
+
+    assert main(["--reference", "grasp", "--out", str(tmp_path / "t"), "--no-video", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "t" / "metrics.json").read_text())
+    assert metrics["fingertip_rmse_m"] < 5e-3  # the shipped policy's grasp: see docs/policy.md
+    assert metrics["max_error_m"] >= metrics["fingertip_rmse_m"] > 0
+    for f in ("trajectory.npz", "trajectory.png", "forces.png"):
+        assert (tmp_path / "t" / f).stat().st_size > 0
+
+
+def test_track_bad_input_is_one_line_error(tmp_path, capsys):
+    from mjx_finger.train.track import main
+
+    assert main(["--reference", "nonsense", "--out", str(tmp_path / "a"), "--no-video"]) == 2
+    assert "neither a file nor one of grasp" in capsys.readouterr().err
+    assert main(["--reference", "grasp", "--out", str(tmp_path / "b"), "--policy", str(tmp_path), "--no-video"]) == 2
+    assert "not a policy folder" in capsys.readouterr().err
+
+
+def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_path):
+    from mjx_finger.train.policy import PolicyConfig, train_policy
+
+    options = dict(n_train=4, n_test=2, hidden=4, mlp=(8,), lookahead_steps=(0, 10), bc_steps=3, bc_batch=2,
+                   steps=4, batch=2, window_steps=30, checkpoint_every=2, cache_dir=JAX_CACHE_DIR)
+    full = train_policy(PolicyConfig(out=str(tmp_path / "full"), **options), progress=False)
+    half = PolicyConfig(out=str(tmp_path / "half"), **options)
+    assert train_policy(half, progress=False, stop_after_steps=2)["interrupted_at_step"] == 2
+    resumed = train_policy(half, resume=True, progress=False)
+    assert resumed["heldout_rmse_mm"] == full["heldout_rmse_mm"]
+    assert resumed["apg_steps"] == 4 and resumed["bc_steps"] == 3
+    for f in ("metrics.json", "loss.png", "heldout_rmse.png", "checkpoint.npz", "checkpoint.json",
+              "policy/policy.json", "policy/policy_params.npz"):
+        assert (tmp_path / "full" / f).stat().st_size > 0, f
+    assert set(full["thesis_tasks_rmse_mm"]) == {"grasp", "sine", "circle", "step"}
