@@ -36,11 +36,12 @@ EPS = (1e-5, 1e-6)
 RTOL = 1e-3
 
 
-def grasp_problem(rules, solver="converged"):
-    from mjx_finger import losses as L
+def grasp_setup(solver="converged") -> dict:
+    """The grasp check's pieces: ``model`` (C, fixed tendons), ``mx``, ``target``, the thesis'
+    CTRNN ``ctl``, its flat start ``flat0`` and ``unravel``."""
     from mjx_finger.controllers import ThesisCTRNN
     from mjx_finger.model import load_model
-    from mjx_finger.sim import rollout, to_mjx
+    from mjx_finger.sim import to_mjx
     from mjx_finger.tasks import make_task
 
     m = load_model(fixed_tendons=True)
@@ -51,15 +52,23 @@ def grasp_problem(rules, solver="converged"):
 
         m.opt.iterations, m.opt.ls_iterations = 1, 4
         constraint_solve.step = mjx.step
-    mx = to_mjx(m)
-    target = make_task("grasp", dt_s=0.001, model=m).target
     ctl = ThesisCTRNN(n_steps=1001, dt_s=0.001)
     flat0, unravel = ravel_pytree(ctl.init())
+    return {"model": m, "mx": to_mjx(m), "target": make_task("grasp", dt_s=0.001, model=m).target, "ctl": ctl,
+            "flat0": flat0, "unravel": unravel}
+
+
+def grasp_problem(rules, solver="converged"):
+    from mjx_finger import losses as L
+    from mjx_finger.sim import rollout
+
+    g = grasp_setup(solver)
 
     def loss(flat, rule):
-        return L.angles_velocities_rmse(rollout(mx, ctl.forces(unravel(flat)), gradient=rule), target)
+        forces = g["ctl"].forces(g["unravel"](flat))
+        return L.angles_velocities_rmse(rollout(g["mx"], forces, gradient=rule), g["target"])
 
-    return flat0, {r: (lambda f, r=r: loss(f, r)) for r in rules}
+    return g["flat0"], {r: (lambda f, r=r: loss(f, r)) for r in rules}
 
 
 def keystroke_problem(rules):
@@ -77,7 +86,7 @@ def keystroke_problem(rules):
     return flat0, losses
 
 
-def sysid_problem(rules):
+def sysid_problem(rules, n_recordings=None):
     from mjx_finger import data as D
     from mjx_finger import sysid as S
 
@@ -89,6 +98,7 @@ def sysid_problem(rules):
 
     problem = S.Problem()
     recordings = list(D.load_recordings(pathlib.Path(__file__).resolve().parents[2] / "shared" / "physical").values())
+    recordings = recordings[:n_recordings]  # None: all three
     batch = S.make_batch(recordings)
     loss = S.loss_fn(problem, batch, S.FitConfig(metric="path"))
     flat0, unravel = ravel_pytree(S.to_raw(S.params_from_file(MODELS_DIR / "identified_params_path.json")))
@@ -99,16 +109,22 @@ PROBLEMS = {"grasp": grasp_problem, "keystroke": keystroke_problem, "sysid": sys
 DEFAULT_RULES = {"grasp": "jacobian,reverse", "keystroke": "jacobian", "sysid": "reverse"}
 
 
+def starts_and_directions(flat0, starts: int):
+    """Yield ``(k, flat, v)``: start ``k``'s parameters and its random unit direction (the
+    shared tool's: start 0 unperturbed, 1-7 by 0.3 N(0, 1), 8+ by 1.0 N(0, 1), seed 0)."""
+    rs = np.random.RandomState(0)
+    for k in range(starts):
+        flat = np.asarray(flat0) + (0 if k == 0 else (0.3 if k < 8 else 1.0) * rs.randn(flat0.size))
+        v = rs.randn(flat.size)
+        yield k, flat, v / np.linalg.norm(v)
+
+
 def check(flat0, losses, starts: int, log=print) -> dict:
     rules = list(losses)
     grads = {r: jax.jit(jax.grad(losses[r])) for r in rules}
     value = jax.jit(losses[rules[0]])
-    rs = np.random.RandomState(0)
     rows, wrong = [], 0
-    for k in range(starts):
-        flat = np.asarray(flat0) + (0 if k == 0 else (0.3 if k < 8 else 1.0) * rs.randn(flat0.size))
-        v = rs.randn(flat.size)
-        v /= np.linalg.norm(v)
+    for k, flat, v in starts_and_directions(flat0, starts):
         t0 = time.perf_counter()
         g = {r: float(np.asarray(grads[r](jnp.asarray(flat))) @ v) for r in rules}
         fd = [(float(value(jnp.asarray(flat + e * v))) - float(value(jnp.asarray(flat - e * v)))) / (2 * e)

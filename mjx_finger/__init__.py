@@ -52,9 +52,21 @@ if _os.environ.get("MJX_FINGER_X64", "1") != "0":
 OPTIONAL_BACKEND_MESSAGES = ("Failed to import warp:", "Failed to import mujoco_warp:")
 """Lines ``mujoco.mjx`` prints when its optional Warp backend is missing (held back)."""
 
+# MuJoCo validates MUJOCO_GL when it is first imported and refuses to import at all for
+# an unknown value.  Let the import succeed (the value is restored right after) so that
+# rendering can raise a RenderError that says what to do and everything else works.
+_MUJOCO_GL_ACCEPTS = ("", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true",
+                      "1", "glfw", "glx", "egl", "osmesa")
+_user_gl = _os.environ.get("MUJOCO_GL")
+if _user_gl is not None and _user_gl.strip().lower() not in _MUJOCO_GL_ACCEPTS:
+    _os.environ["MUJOCO_GL"] = "disable"
 _printed = _io.StringIO()
 with _contextlib.redirect_stdout(_printed):
-    import mujoco.mjx as _mjx  # noqa: E402,F401
+    try:
+        import mujoco.mjx as _mjx  # noqa: E402,F401
+    finally:
+        if _user_gl is not None:
+            _os.environ["MUJOCO_GL"] = _user_gl
 for _line in _printed.getvalue().splitlines():
     if not _line.startswith(OPTIONAL_BACKEND_MESSAGES):
         print(_line)

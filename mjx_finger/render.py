@@ -37,18 +37,8 @@ from __future__ import annotations
 import os
 import sys
 
-# MuJoCo validates MUJOCO_GL when it is first imported and refuses to import at
-# all for an unknown value.  Let the import succeed so that rendering can raise a
-# RenderError that says what to do (and everything else keeps working).
-_MUJOCO_ACCEPTS = ("", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true",
-                   "1", "glfw", "glx", "egl", "osmesa")
-if "mujoco" not in sys.modules and os.environ.get("MUJOCO_GL", "").strip().lower() not in _MUJOCO_ACCEPTS:
-    _user_gl = os.environ["MUJOCO_GL"]
-    os.environ["MUJOCO_GL"] = "disable"
-    try:
-        import mujoco  # noqa: F401
-    finally:
-        os.environ["MUJOCO_GL"] = _user_gl
+# MuJoCo's refusal of an unknown MUJOCO_GL is handled by the package import
+# (mjx_finger/__init__.py): rendering raises a RenderError that says what to do.
 
 import argparse  # noqa: E402
 import contextlib  # noqa: E402

@@ -123,14 +123,21 @@ def test_policy_files_round_trip_and_bad_folders_are_clear_errors(small_policy, 
         TrackingPolicy.from_config({"kind": "Other"})
 
 
-def test_shipped_policy_tracks_the_thesis_grasp(tmp_path):
-    """The shipped policy (models/policy) tracks the grasp zero-shot, with no compilation."""
+def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_path):
+    """``track --policy DIR`` on the grasp with C MuJoCo in the loop (no compilation).  The
+    policy here is untrained: this checks the command, the metrics and the files, not the
+    tracking quality (no trained policy is shipped yet: docs/policy.md)."""
+    from mjx_finger.policy import save_policy
     from mjx_finger.train.track import main
 
-    assert main(["--reference", "grasp", "--out", str(tmp_path / "t"), "--no-video", "--quiet"]) == 0
+    policy, params = small_policy
+    save_policy(tmp_path / "p", policy, params)
+    assert main(["--reference", "grasp", "--policy", str(tmp_path / "p"), "--out", str(tmp_path / "t"),
+                 "--no-video", "--quiet"]) == 0
     metrics = json.loads((tmp_path / "t" / "metrics.json").read_text())
-    assert metrics["fingertip_rmse_m"] < 5e-3  # the shipped policy's grasp: see docs/policy.md
     assert metrics["max_error_m"] >= metrics["fingertip_rmse_m"] > 0
+    assert metrics["zero_shot_fingertip_rmse_m"] == metrics["fingertip_rmse_m"]  # no fine-tuning asked
+    assert metrics["duration_s"] == pytest.approx(1.0)
     for f in ("trajectory.npz", "trajectory.png", "forces.png"):
         assert (tmp_path / "t" / f).stat().st_size > 0
 

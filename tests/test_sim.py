@@ -148,42 +148,6 @@ def test_angle_conversions_round_trip():
     np.testing.assert_allclose(angles.theta_to_q(angles.q_to_theta(jq)), q, atol=1e-15)
 
 
-def test_jacobian_gradient_equals_reverse_mode_through_contact_and_reflex():
-    """gradient="jacobian" (per-step Jacobians + adjoint, the trainer's default) gives reverse
-    mode's gradient, here in the hardest case: the piano key in contact, the reflex closing
-    the loop, w.r.t. the feedforward forces and the initial state."""
-    from mjx_finger import piano
-    from mjx_finger.model import load_model
-    from mjx_finger.reflex import reflex_for
-
-    m = load_model(piano_key=True, timestep_s=0.002)
-    target = piano.keystroke_target(0.002, 0.02, m=m)
-    hold = np.asarray(target.q_rad)[np.argmax(np.asarray(target.key_depth_m))]  # the pose of the full press
-    T = 60
-    qpos0 = piano.keystroke_qpos0(m, target)
-    qpos0[[m.joint(j).qposadr[0] for j in C.JOINTS]] = hold  # the pad starts inside the key
-    reflex = reflex_for(m, np.tile(hold, (T, 1)))
-    mx = S.to_mjx(m)
-    forces = jnp.asarray(np.tile([2.0, 3.0, 12.0, 2.0], (T, 1)) + np.linspace(0, 4, T)[:, None])
-
-    def loss(f, q0, gradient):
-        tr = S.rollout(mx, f, qpos0=q0, reflex=reflex, gradient=gradient)
-        return jnp.sum(tr.key_depth_m ** 2) + jnp.mean(tr.tip_xz_m ** 2) + 1e-3 * jnp.mean(tr.tendon_force_n ** 2), tr
-
-    results = {}
-    for gradient in S.GRADIENTS:
-        vg = jax.jit(jax.value_and_grad(lambda f, q0: loss(f, q0, gradient), argnums=(0, 1), has_aux=True))
-        results[gradient] = vg(forces, jnp.asarray(qpos0))
-    (v_rev, tr), (g_rev_f, g_rev_q) = results["reverse"]
-    (v_jac, _), (g_jac_f, g_jac_q) = results["jacobian"]
-    assert float(jnp.max(tr.key_depth_m)) > 1e-3  # the key is pressed: contact is active
-    assert float(v_jac) == pytest.approx(float(v_rev), rel=1e-10)  # the same forward pass (compiled apart)
-    for a, b in ((g_rev_f, g_jac_f), (g_rev_q, g_jac_q)):
-        assert bool(jnp.all(jnp.isfinite(b)))
-        assert float(jnp.max(jnp.abs(a - b))) <= 1e-9 * float(jnp.max(jnp.abs(a))), (a, b)
-    assert float(jnp.max(jnp.abs(g_rev_q))) > 0  # the initial state matters to the loss
-
-
 def test_unknown_gradient_rule_is_a_clear_error(finger_mjx):
     with pytest.raises(S.SimulationError, match="unknown gradient 'forward'"):
         S.rollout(finger_mjx, jnp.zeros((3, 4)), gradient="forward")

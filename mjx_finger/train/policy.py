@@ -275,13 +275,15 @@ def _schedule(lr: float, steps: int):
 
 
 def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = True, time_budget_s: float | None = None,
-                 stop_after_steps: int | None = None) -> dict:
+                 stop_after_steps: int | None = None, finish_at_budget: bool = False) -> dict:
     """Run (or continue) a policy training; write the run folder; return the metrics.
 
     ``time_budget_s``: stop once this much wall time has passed (checked between steps,
     counted from this call; e.g. inside a capped GPU call), ``stop_after_steps``: once the
     policy-gradient phase reaches this step; either writes the checkpoint and returns
-    ``{"interrupted_at_step": N, "phase": ...}``: continue with ``resume=True``."""
+    ``{"interrupted_at_step": N, "phase": ...}``: continue with ``resume=True``.
+    ``finish_at_budget``: when the budget runs out in the policy-gradient phase, finish
+    there instead (write the policy, evaluate it; ``metrics["stopped_at_time_budget"]``)."""
     from tqdm import tqdm
 
     from mjx_finger.params import ParamIndex
@@ -371,6 +373,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     place = _batch_placement(config.devices)
     bar = tqdm(total=config.steps, initial=state["step"], disable=not progress, desc="policy/apg", unit="it")
     compile_s = None
+    stopped_early = False
     t_apg = time.perf_counter()
     n_rollouts = 0
     while state["step"] < config.steps:
@@ -402,6 +405,9 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
         bar.update(1)
         if state["step"] % config.checkpoint_every == 0:
             checkpoint()
+        if state["step"] < config.steps and finish_at_budget and out_of_time():
+            stopped_early = True
+            break
         if state["step"] < config.steps and (out_of_time() or state["step"] == stop_after_steps):
             bar.close()
             return interrupted()
@@ -414,7 +420,8 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     return finish(config, m, policy, params, state, test_moves, out,
                   timing={"data_s": data_s, "bc_s": bc_s, "apg_compile_s": compile_s, "apg_s": apg_s,
                           "apg_window_rollouts_per_s": n_rollouts / apg_s if apg_s > 0 and n_rollouts else None,
-                          "apg_steps_timed": max(0, state["step"] - 1)})
+                          "apg_steps_timed": max(0, state["step"] - 1)},
+                  stopped_at_time_budget=stopped_early)
 
 
 def _batch_placement(devices: int | None):
@@ -437,7 +444,8 @@ def _adam_step(loss_fn, opt, params, opt_state, batch):
     return optax.apply_updates(params, updates), opt_state, loss
 
 
-def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timing: dict) -> dict:
+def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timing: dict,
+           stopped_at_time_budget: bool = False) -> dict:
     """Evaluate on the held-out set and the thesis tasks; write metrics and figures."""
     from mjx_finger import plots
 
@@ -448,7 +456,8 @@ def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timi
     metrics = {
         "heldout": summary_mm(heldout), "heldout_rmse_mm": (1e3 * heldout).tolist(),
         "thesis_tasks_rmse_mm": {k: 1e3 * v for k, v in tasks.items()},
-        "bc_steps": len(state["bc_losses"]), "apg_steps": state["step"],
+        "bc_steps": len(state["bc_losses"]), "apg_steps": state["step"], "apg_steps_planned": config.steps,
+        "stopped_at_time_budget": stopped_at_time_budget,
         "final_bc_force_rmse_n": policy.max_force_n * math.sqrt(state["bc_losses"][-1]) if state["bc_losses"] else None,
         "final_window_rmse_mm": state["window_rmse_mm"][-1] if state["window_rmse_mm"] else None,
         "timing_s": {**timing, "eval_s": eval_s, "wall_s": state["wall_s"]},
@@ -488,6 +497,9 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     ap.add_argument("--gradient", default=defaults.gradient, choices=["jacobian", "reverse"])
     ap.add_argument("--time-budget", type=float, dest="time_budget_s",
                     help="stop after this many seconds with a checkpoint (continue with --resume)")
+    ap.add_argument("--finish-at-time-budget", action="store_true",
+                    help="when --time-budget runs out in the policy-gradient phase, write and evaluate the policy "
+                         "reached so far (instead of stopping with a checkpoint to --resume)")
     ap.add_argument("--cache-dir", default=None, help="JAX compilation cache (default: the trainer's)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
@@ -497,7 +509,8 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     config = PolicyConfig(**{k: v for k, v in vars(args).items() if k in fields},
                           cache_dir=str(DEFAULT_CACHE_DIR) if args.cache_dir is None else args.cache_dir)
     try:
-        metrics = train_policy(config, resume=args.resume, progress=not args.quiet, time_budget_s=args.time_budget_s)
+        metrics = train_policy(config, resume=args.resume, progress=not args.quiet, time_budget_s=args.time_budget_s,
+                               finish_at_budget=args.finish_at_time_budget)
     except (PolicyTrainingError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -155,12 +155,15 @@ def track(reference: str, out, policy_dir=None, fine_tune_steps: int = 0, pertur
     out = pathlib.Path(out)
     if out.exists() and not out.is_dir():
         raise TrackError(f"--out {out} is a file; give a folder")
+    m = perturbation.model()
+    target, qpos0 = reference_of(reference, m)  # the reference first: its error is the likelier one
+    if policy_dir is None and not (pathlib.Path(SHIPPED_POLICY) / "policy.json").is_file():
+        raise TrackError("no trained policy ships with this version (docs/policy.md): train one with "
+                         "python -m train policy --out runs/policy, then pass --policy runs/policy/policy")
     try:
         policy, params, meta = load_policy(policy_dir or SHIPPED_POLICY)
     except PolicyError as err:
         raise TrackError(str(err)) from None
-    m = perturbation.model()
-    target, qpos0 = reference_of(reference, m)
     ref = np.asarray(target.tip_xz_m)
     push = perturbation.push_qfrc(m, len(ref))
     out.mkdir(parents=True, exist_ok=True)
