@@ -89,7 +89,7 @@ def test_killed_training_resumes_to_the_same_result(tmp_path, reference):
     cut = tmp_path / "cut"
     proc = subprocess.Popen(_train_cmd(cut, reference, steps), cwd=REPO, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    checkpoint = cut / "checkpoint.pkl"
+    checkpoint = cut / "checkpoint.json"  # written after checkpoint.npz
     deadline = time.time() + 300
     while not checkpoint.exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.01)

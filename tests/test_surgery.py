@@ -205,13 +205,14 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     with pytest.raises(S.StudyInterrupted, match="interrupted by signal"):
         S.run_study(S.load_study(study_file), cut, **options)
     assert saves == [1, 2, 3]  # every step, and once more on the signal
-    (ckpt,) = cut.glob("checkpoint-*.pkl")
+    (ckpt,) = cut.glob("checkpoint-*.json")
+    assert ckpt.with_suffix(".npz").exists() and not list(cut.glob("*.pkl"))
     assert not (cut / "study.json").exists() and not (cut / "intact" / "metrics.json").exists()
     assert not list(cut.rglob(".*tmp*")), "a temporary file was left behind"
 
     monkeypatch.setattr(loop, "save_checkpoint", real_save)
     resumed = S.run_study(S.load_study(study_file), cut, resume=True, **options)
-    assert not ckpt.exists()
+    assert not ckpt.exists() and not ckpt.with_suffix(".npz").exists()
     for a, b in zip(whole["variants"], resumed["variants"]):
         assert a["final_loss"] == b["final_loss"]
         la, lb = (json.loads((d / a["slug"] / "losses.json").read_text()) for d in (tmp_path / "whole", cut))

@@ -174,7 +174,7 @@ def test_training_writes_every_result_and_improves(tmp_path, small_reference):
     metrics = train(_config(tmp_path / "run", small_reference), progress=False)
     out = tmp_path / "run"
     for name in ("metrics.json", "params.npz", "trajectory.npz", "loss.png", "forces.png", "trajectory.png",
-                 "config.json", "checkpoint.pkl"):
+                 "config.json", "checkpoint.npz", "checkpoint.json"):
         assert (out / name).stat().st_size > 0, name
     saved = json.loads((out / "metrics.json").read_text())
     for key in ("task", "controller", "loss", "steps", "wall_s", "compile_s", "fingertip_rmse_m", "angle_rmse_rad"):
@@ -227,8 +227,6 @@ def test_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
 
 
 def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, small_reference, monkeypatch):
-    import pickle
-
     import jax.numpy as jnp
 
     from mjx_finger.train import loop
@@ -249,8 +247,7 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
     out = tmp_path / "nan"
     with pytest.raises(loop.TrainingError, match=r"non-finite loss at step 2 .*\(step 2\) is in"):
         loop.train(_config(out, small_reference, checkpoint_every=1), progress=False)  # the shared trace
-    with open(out / "checkpoint.pkl", "rb") as f:
-        state = pickle.load(f)
+    state = loop.load_checkpoint(out)  # L-BFGS: its state is plain arrays and numbers, no template needed
     assert state["step"] == 2 and len(state["losses"]) == 2
     assert all(np.isfinite(v).all() for v in state["params"].values())
     assert not (out / "metrics.json").exists()

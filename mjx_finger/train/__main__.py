@@ -60,7 +60,8 @@ def parse_args(argv=None, prog: str = "python -m train"):
                     help="simulate every tendon as a spatial (wrapping) tendon; default: the pulley-routed "
                          "FS, IO, FP as equivalent fixed tendons (the same finger, a cheaper step)")
     ap.add_argument("--no-video", action="store_true", help="skip the video")
-    ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pkl")
+    ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz + checkpoint.json (arrays and JSON: "
+                         "nothing in them runs on load); an older version's checkpoint.pkl is refused, unopened")
     ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR),
                     help="JAX compilation cache folder ('' disables; default %(default)s)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")

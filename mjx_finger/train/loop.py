@@ -6,7 +6,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import pickle
 import signal
 import time
 
@@ -383,26 +382,32 @@ def _strong(tree):
     return strong_dtypes(tree)
 
 
-CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT = "checkpoint"
+"""The checkpoint's stem: ``checkpoint.npz`` (arrays) + ``checkpoint.json`` (the rest), see
+:mod:`mjx_finger.train.checkpoint`."""
 
 
 def save_checkpoint(out: pathlib.Path, state: dict, name: str = CHECKPOINT) -> None:
-    """Pickle ``state`` (arrays as numpy) to ``out/name``, atomically."""
-    with atomic_path(out / name) as tmp:
-        with open(tmp, "wb") as f:
-            # device arrays become numpy; Python values (the config, losses) stay as they are
-            pickle.dump(jax.tree_util.tree_map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, state), f)
+    """``state`` to ``out/name.npz`` + ``out/name.json`` (no pickle), atomically."""
+    from mjx_finger.train import checkpoint
+
+    checkpoint.save(out, state, name)
 
 
-def load_checkpoint(out: pathlib.Path, name: str = CHECKPOINT) -> dict:
-    path = out / name
+def load_checkpoint(out: pathlib.Path, name: str = CHECKPOINT, templates: dict | None = None) -> dict:
+    """The state :func:`save_checkpoint` wrote; ``templates`` rebuild its optimiser states
+    (:func:`mjx_finger.train.checkpoint.load`).  An older version's ``name.pkl`` is refused, unopened."""
+    from mjx_finger.train import checkpoint
+
     try:
-        with open(path, "rb") as f:
-            return pickle.load(f)
-    except FileNotFoundError:
-        raise TrainingError(f"--resume: no checkpoint at {path}") from None
-    except (pickle.UnpicklingError, EOFError) as err:
-        raise TrainingError(f"--resume: checkpoint {path} is unreadable ({err}); delete it to start over") from None
+        return checkpoint.load(out, name, templates)
+    except checkpoint.CheckpointError as err:
+        raise TrainingError(f"--resume: {err}") from None
+
+
+def checkpoint_files(out: pathlib.Path, name: str = CHECKPOINT) -> str:
+    """``out/name.{npz,json}``, for messages."""
+    return f"{pathlib.Path(out) / name}.{{npz,json}}"
 
 
 class StopRequest:
@@ -428,7 +433,9 @@ RESUMABLE_CHANGES = ("steps", "video", "cache_dir", "checkpoint_every", "tol", "
 
 
 def _same_run(a: dict, b: dict) -> bool:
-    strip = lambda d: {k: v for k, v in d.items() if k not in RESUMABLE_CHANGES}  # noqa: E731
+    # compared as JSON: a checkpoint's config comes back from JSON (tuples as lists)
+    strip = lambda d: json.loads(json.dumps({k: v for k, v in d.items() if k not in RESUMABLE_CHANGES},  # noqa: E731
+                                            default=str))
     return strip(a) == strip(b)
 
 
@@ -456,7 +463,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     config = setup.config  # the task's defaults filled in
 
     if resume:
-        state = load_checkpoint(out)
+        template = setup.controller.init(jax.random.PRNGKey(config.seed))  # the params' structure
+        state = load_checkpoint(out, templates={"opt_state": init_opt_state(setup, template)})
         if not _same_run(state["config"], dataclasses.asdict(config)):
             raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
                                 "configuration (task, controller, loss, seed, lr ...); use another --out")
@@ -501,7 +509,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
                 bar.close()
                 raise TrainingError(
                     f"non-finite {'loss' if not math.isfinite(loss) else 'gradient'} at step {step} "
-                    f"(loss {loss}); stopped. The last good state (step {step}) is in {out / CHECKPOINT}; "
+                    f"(loss {loss}); stopped. The last good state (step {step}) is in {checkpoint_files(out)}; "
                     "try a lower --lr or a shorter --dt.")
             losses.append(loss)
             if loss < best[0]:
@@ -521,7 +529,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
                 break
     bar.close()
     if stopped is not None:
-        print(f"interrupted by signal {stop.signal}: checkpoint saved at step {stopped} in {out / CHECKPOINT}; "
+        print(f"interrupted by signal {stop.signal}: checkpoint saved at step {stopped} in {checkpoint_files(out)}; "
               f"continue with --resume")
         return {"interrupted_at_step": stopped}
     # the params after the last update have not been scored yet: score them too

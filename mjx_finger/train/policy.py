@@ -190,35 +190,39 @@ def apg_loss_fn(policy: TrackingPolicy, mx, param_index, config: PolicyConfig, j
 
 # --------------------------------------------------------------------------- checkpoints
 
+CHECKPOINT = "checkpoint"
 CHECKPOINT_ARRAYS = "checkpoint.npz"
 CHECKPOINT_STATE = "checkpoint.json"
 
 
 def save_checkpoint(out: pathlib.Path, params, opt_state, state: dict) -> None:
     """Arrays (params, optimiser state) to ``checkpoint.npz``, the rest to ``checkpoint.json``:
-    nothing that runs code on load."""
-    leaves = jax.tree_util.tree_leaves((params, opt_state))
-    with atomic_path(out / CHECKPOINT_ARRAYS) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez(f, **{f"leaf_{i}": np.asarray(x) for i, x in enumerate(leaves)})
-    write_json(out / CHECKPOINT_STATE, state)
+    nothing that runs code on load (:mod:`mjx_finger.train.checkpoint`)."""
+    from mjx_finger.train import checkpoint
+
+    checkpoint.save(out, {"params": params, "opt_state": opt_state, "state": state}, CHECKPOINT)
 
 
 def load_checkpoint(out: pathlib.Path, params_template, opt_template):
-    arrays, state = out / CHECKPOINT_ARRAYS, out / CHECKPOINT_STATE
-    if not arrays.is_file() or not state.is_file():
+    """``(params, opt_state, state)`` from :func:`save_checkpoint`'s files, on the templates' structures."""
+    from mjx_finger.train import checkpoint
+
+    if not checkpoint.exists(out, CHECKPOINT) and not (pathlib.Path(out) / f"{CHECKPOINT}.pkl").exists():
         raise PolicyTrainingError(f"--resume: no checkpoint in {out} ({CHECKPOINT_ARRAYS} + {CHECKPOINT_STATE}); "
                                   "run without --resume to start")
-    treedef = jax.tree_util.tree_structure((params_template, opt_template))
-    templates = jax.tree_util.tree_leaves((params_template, opt_template))
-    with np.load(arrays, allow_pickle=False) as data:
-        leaves = [data[f"leaf_{i}"] for i in range(len(data.files))]
-    if len(leaves) != len(templates) or any(np.shape(a) != np.shape(t) for a, t in zip(leaves, templates)):
+    try:
+        saved = checkpoint.load(out, CHECKPOINT, templates={"params": params_template, "opt_state": opt_template})
+    except checkpoint.CheckpointError as err:
+        raise PolicyTrainingError(f"--resume: {err}") from None
+    # plain-dict params come back as numpy arrays: check them against the template too
+    leaves_t = jax.tree_util.tree_leaves(params_template)
+    if (jax.tree_util.tree_structure(saved["params"]) != jax.tree_util.tree_structure(params_template)
+            or any(np.shape(a) != np.shape(t) for a, t in zip(jax.tree_util.tree_leaves(saved["params"]), leaves_t))):
         raise PolicyTrainingError(f"--resume: the checkpoint in {out} does not match this configuration "
                                   "(network sizes or optimiser); use another --out")
-    leaves = [jnp.asarray(a, dtype=jnp.asarray(t).dtype) for a, t in zip(leaves, templates)]
-    params, opt_state = jax.tree_util.tree_unflatten(treedef, leaves)
-    return params, opt_state, json.loads(state.read_text())
+    cast = lambda tree, template: jax.tree_util.tree_map(  # noqa: E731
+        lambda a, t: jnp.asarray(a, dtype=jnp.asarray(t).dtype), tree, template)
+    return cast(saved["params"], params_template), cast(saved["opt_state"], opt_template), saved["state"]
 
 
 # --------------------------------------------------------------------------- evaluation

@@ -351,8 +351,9 @@ class StudyInterrupted(KeyboardInterrupt):
 
 
 def group_checkpoint_name(configs) -> str:
-    """The checkpoint file (in the study folder) of a batch of variants."""
-    return f"checkpoint-{pathlib.Path(configs[0].out).name}-x{len(configs)}.pkl"
+    """The checkpoint's stem (in the study folder) of a batch of variants: ``STEM.npz`` +
+    ``STEM.json`` (:mod:`mjx_finger.train.checkpoint`)."""
+    return f"checkpoint-{pathlib.Path(configs[0].out).name}-x{len(configs)}"
 
 
 def train_batched(configs, progress: bool = True, label: str = "batch", setups=None,
@@ -390,10 +391,16 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
     ckpt_dir = None if checkpoint_dir is None else pathlib.Path(checkpoint_dir)
     as_dicts = [dataclasses.asdict(c) for c in configs]
 
-    if resume and ckpt_dir is not None and (ckpt_dir / ckpt_name).exists():
-        state = loop.load_checkpoint(ckpt_dir, ckpt_name)
+    from mjx_finger.train import checkpoint as ckpt
+
+    ckpt_files = None if ckpt_dir is None else loop.checkpoint_files(ckpt_dir, ckpt_name)
+    if resume and ckpt_dir is not None and (ckpt.exists(ckpt_dir, ckpt_name)
+                                            or (ckpt_dir / f"{ckpt_name}.pkl").exists()):
+        # an older version's .pkl is refused here, unopened
+        state = loop.load_checkpoint(ckpt_dir, ckpt_name, templates={"opt_state": opt_init(stack(
+            [loop._strong(s.controller.init(jax.random.PRNGKey(c.seed))) for s, c in zip(setups, configs)]))})
         if len(state["configs"]) != B or not all(loop._same_run(a, b) for a, b in zip(state["configs"], as_dicts)):
-            raise loop.TrainingError(f"--resume: {ckpt_dir / ckpt_name} was written by a different study "
+            raise loop.TrainingError(f"--resume: {ckpt_files} was written by a different study "
                                      "configuration; delete it or use another --out")
         params, opt_state = loop._strong(state["params"]), loop._strong(state["opt_state"])
         start, losses = int(state["step"]), [[float(v) for v in x] for x in state["losses"]]
@@ -401,7 +408,7 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         active, failure = np.asarray(state["active"], dtype=bool).copy(), list(state["failure"])
         init_rmse, compile_s, wall_before = list(state["init_rmse"]), state["compile_s"], float(state["wall_s"])
         if progress:
-            print(f"resuming {label} at step {start} from {ckpt_dir / ckpt_name}", flush=True)
+            print(f"resuming {label} at step {start} from {ckpt_files}", flush=True)
     else:
         params0 = [loop._strong(loop.initial_params(s)) for s in setups]
         params = stack(params0)
@@ -470,7 +477,7 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
                 checkpoint(step + 1)
     bar.close()
     if interrupted is not None:
-        where = f"saved in {ckpt_dir / ckpt_name}" if ckpt_dir is not None else "not saved (no checkpoint folder)"
+        where = f"saved in {ckpt_files}" if ckpt_dir is not None else "not saved (no checkpoint folder)"
         raise StudyInterrupted(f"{label}: interrupted by signal {stop.signal} after step {interrupted}; state {where}")
     wall_s = wall_before + time.perf_counter() - t_start
     results = []
@@ -489,7 +496,8 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         write_json(out / "metrics.json", m)
         results.append(m)
     if ckpt_dir is not None:
-        (ckpt_dir / ckpt_name).unlink(missing_ok=True)
+        for f in reversed(ckpt.paths(ckpt_dir, ckpt_name)):  # the JSON first: an .npz alone is no checkpoint
+            f.unlink(missing_ok=True)
     return results
 
 

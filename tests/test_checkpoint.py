@@ -1,0 +1,121 @@
+"""Checkpoints hold arrays (.npz, no pickles) and JSON; an older version's pickle is refused
+unopened.  No training and no gradient compile here."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+
+class _Trap:
+    """Unpickling this writes a marker file: proof that a pickle was opened."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _state():
+    import jax.numpy as jnp
+    import optax
+
+    params = {"logits": jnp.arange(12.0).reshape(3, 4), "layers": [{"w": jnp.ones((2, 2)), "b": jnp.zeros(2)}]}
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(1e-3))
+    opt_state = opt.update(params, opt.init(params), params)[1]  # a non-trivial count and moments
+    lbfgs = {"s": np.random.default_rng(0).normal(size=(3, 5)), "y": np.zeros((3, 5)), "size": 2,
+             "value": 1.5, "grad": None, "evals": 7}
+    state = {"config": {"task": "grasp", "surgery": ("cut", "FS")}, "step": 3, "params": params,
+             "opt_state": opt_state, "lbfgs": lbfgs, "losses": [3.0, 2.0, 1.0], "best_loss": float("inf"),
+             "active": np.array([True, False]), "failure": [None, "non-finite loss at step 1"],
+             "count": np.int32(4)}
+    return state, opt, params
+
+
+def test_a_checkpoint_round_trips_and_holds_no_object_arrays(tmp_path):
+    import jax
+
+    from mjx_finger.train import checkpoint
+
+    state, opt, params = _state()
+    checkpoint.save(tmp_path, state, "ck")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ck.json", "ck.npz"]  # no temporary file left
+    with np.load(tmp_path / "ck.npz", allow_pickle=False) as data:  # would raise on an object array
+        assert data.files and all(not data[k].dtype.hasobject for k in data.files)
+    json.loads((tmp_path / "ck.json").read_text())  # plain JSON
+
+    back = checkpoint.load(tmp_path, "ck", templates={"opt_state": opt.init(params)})
+    assert jax.tree_util.tree_structure(back["opt_state"]) == jax.tree_util.tree_structure(state["opt_state"])
+    for a, b in zip(jax.tree_util.tree_leaves(back["opt_state"]), jax.tree_util.tree_leaves(state["opt_state"])):
+        assert np.asarray(a).dtype == np.asarray(b).dtype and np.array_equal(a, b)
+    for a, b in zip(jax.tree_util.tree_leaves(back["params"]), jax.tree_util.tree_leaves(state["params"])):
+        assert np.array_equal(a, b)
+    assert back["lbfgs"]["grad"] is None and back["lbfgs"]["size"] == 2 and back["lbfgs"]["value"] == 1.5
+    np.testing.assert_array_equal(back["lbfgs"]["s"], state["lbfgs"]["s"])
+    assert back["losses"] == [3.0, 2.0, 1.0] and back["best_loss"] == float("inf") and back["step"] == 3
+    assert back["failure"] == state["failure"] and back["active"].tolist() == [True, False]
+    assert back["count"].dtype == np.int32 and int(back["count"]) == 4
+    assert back["config"]["surgery"] == ["cut", "FS"]  # tuples come back as lists (JSON)
+
+
+def test_a_mismatched_or_torn_checkpoint_is_refused(tmp_path):
+    import optax
+
+    from mjx_finger.train import checkpoint
+
+    state, opt, params = _state()
+    checkpoint.save(tmp_path, state)
+    with pytest.raises(checkpoint.CheckpointError, match="needs a template"):
+        checkpoint.load(tmp_path)
+    other = optax.sgd(1e-3).init(params)
+    with pytest.raises(checkpoint.CheckpointError, match="'opt_state' does not match this configuration"):
+        checkpoint.load(tmp_path, templates={"opt_state": other})
+    # the arrays of another save next to this JSON (a kill between the two renames)
+    (tmp_path / "b").mkdir()
+    checkpoint.save(tmp_path / "b", dict(state, count=np.int32(5)))
+    (tmp_path / "b" / "checkpoint.npz").replace(tmp_path / "checkpoint.npz")
+    with pytest.raises(checkpoint.CheckpointError, match="do not belong together"):
+        checkpoint.load(tmp_path, templates={"opt_state": opt.init(params)})
+    with pytest.raises(TypeError, match="object array"):
+        checkpoint.save(tmp_path / "c", {"bad": np.array([object()])})
+
+
+def _old_pickle(path, marker):
+    with open(path, "wb") as f:
+        pickle.dump({"step": 1, "trap": _Trap(marker)}, f)
+
+
+def test_an_old_pickle_checkpoint_is_refused_unopened(tmp_path, capsys):
+    """``--resume`` on a run folder with an older version's checkpoint.pkl: our one-line
+    error, exit code 2, and the pickle is never opened (its trap writes no marker)."""
+    from mjx_finger.train import loop, study
+    from mjx_finger.train.__main__ import main
+
+    run, marker = tmp_path / "run", tmp_path / "opened"
+    run.mkdir()
+    _old_pickle(run / "checkpoint.pkl", marker)
+    assert main(["grasp", "--out", str(run), "--resume", "--no-video", "--quiet", "--steps", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"error: --resume: {run / 'checkpoint.pkl'} is a pickle from an older version; it is not loaded "
+                   "(pickles can run code): start a new run (another --out, or delete it)"), err
+    assert not marker.exists(), "the pickle was opened"
+
+    # the surgery study's batch checkpoints: the same refusal
+    name = study.group_checkpoint_name([loop.TrainConfig(task="grasp", out=str(tmp_path / "s" / "intact"))] * 2)
+    assert name == "checkpoint-intact-x2"
+    _old_pickle(tmp_path / f"{name}.pkl", marker)
+    with pytest.raises(loop.TrainingError, match=r"checkpoint-intact-x2\.pkl is a pickle from an older version"):
+        loop.load_checkpoint(tmp_path, name)
+    assert not marker.exists(), "the pickle was opened"
+
+    # the policy trainer's loader too
+    from mjx_finger.train import policy
+
+    pol = tmp_path / "pol"
+    pol.mkdir()
+    _old_pickle(pol / "checkpoint.pkl", marker)
+    with pytest.raises(policy.PolicyTrainingError, match="is a pickle from an older version"):
+        policy.load_checkpoint(pol, {}, {})
+    assert not marker.exists(), "the pickle was opened"
