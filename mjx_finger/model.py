@@ -32,6 +32,8 @@ def _parse_spec(path: pathlib.Path) -> mujoco.MjSpec:
             f"MJCF file not found: {path}. Pass an existing file, or omit `path` to use the "
             f"bundled finger ({FINGER_XML})."
         )
+    if not path.is_file():  # (MuJoCo would print a decoder warning, then fail)
+        raise ModelError(f"{path} is not a file; --model takes an MJCF (.xml) file")
     try:
         return mujoco.MjSpec.from_file(str(path))
     except ValueError as err:  # MuJoCo's XML/compile errors

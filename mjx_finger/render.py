@@ -56,7 +56,7 @@ import numpy as np  # noqa: E402
 
 from mjx_finger import constants as C  # noqa: E402
 from mjx_finger.io_utils import atomic_path  # noqa: E402
-from mjx_finger.trajectory import Trajectory  # noqa: E402
+from mjx_finger.trajectory import Trajectory, TrajectoryFileError  # noqa: E402
 
 BACKENDS: tuple[str, ...] = ("egl", "osmesa")
 """Headless GL backends tried, in this order unless ``MUJOCO_GL`` names one."""
@@ -644,7 +644,7 @@ def render_video(m: mujoco.MjModel, traj: Trajectory, path, **opts) -> RenderSta
 
 
 def main(argv=None, prog: str = "python -m mjx_finger.render") -> int:
-    from mjx_finger.model import load_model
+    from mjx_finger.model import ModelError, load_model
 
     p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("traj", help="trajectory .npz (Trajectory.save_npz)")
@@ -667,7 +667,10 @@ def main(argv=None, prog: str = "python -m mjx_finger.render") -> int:
         ref = Trajectory.load_npz(a.reference) if a.reference else None
         stats = render_video(m, traj, a.out, reference=ref, fps=a.fps, width=a.width, height=a.height,
                              slowmo=a.slowmo, camera=a.camera, fit=not a.no_fit)
-    except RenderError as err:
+    except (RenderError, TrajectoryFileError, ModelError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as err:  # --model (the message names the file)
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"wrote {a.out}: {stats.frames} frames {a.width}x{a.height} with {gl_backend()}, "

@@ -339,11 +339,13 @@ def build_spec(phys: dict, path=None, n_sub: int = 3, timed: bool = False) -> mu
 def params_from_file(path) -> dict[str, np.ndarray]:
     """Read an identified-parameter JSON (``models/identified_params.json``)."""
     path = pathlib.Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise SysidError(f"parameter file not found: {path}")
+    if not path.is_file():
+        raise SysidError(f"{path} is not a file; an identified-parameter JSON is (e.g. models/identified_params.json)")
     try:
         obj = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise SysidError(f"{path}: not valid JSON ({err})") from None
     if not isinstance(obj, dict) or "params" not in obj:
         raise SysidError(f"{path}: expected a JSON object with a 'params' object ({list(PARAM_SPECS)})")

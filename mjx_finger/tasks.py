@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import pathlib
+import zipfile
 from typing import Callable
 
 import numpy as np
@@ -187,18 +188,31 @@ def circle_target(duration_s: float = 1.0, dt_s: float = 0.001, radius_m: float 
 def _read_table(path: pathlib.Path) -> tuple[list[str], np.ndarray]:
     if not path.exists():
         raise TaskError(f"reference file not found: {path}")
+    if not path.is_file():
+        raise TaskError(f"{path} is not a file; a reference is a CSV or NPZ file with columns "
+                        "'time,x,z' or 'time,mcp,pip,dip'")
     if path.suffix == ".npz":
-        with np.load(path) as data:
-            names = list(data.keys())
-            try:
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if not isinstance(data, np.lib.npyio.NpzFile):
+                    raise TaskError(f"{path}: a single .npy array, not an .npz of named columns")
+                names = list(data.keys())
                 cols = [np.asarray(data[n], dtype=float).ravel() for n in names]
-            except ValueError as err:
-                raise TaskError(f"{path}: arrays must be numeric ({err})") from None
-        if len({len(c) for c in cols}) != 1:
+        except TaskError:
+            raise
+        except (ValueError, TypeError) as err:  # object (pickled) arrays, strings, not numpy at all
+            raise TaskError(f"{path}: not an .npz of numeric arrays ({err})") from None
+        except (OSError, EOFError, zipfile.BadZipFile) as err:
+            raise TaskError(f"{path}: unreadable .npz ({err})") from None
+        if not cols or len({len(c) for c in cols}) != 1:
             raise TaskError(f"{path}: arrays {names} must all have the same length")
         return [n.strip().lower() for n in names], np.stack(cols, axis=1)
-    with path.open(newline="") as f:
-        rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    try:
+        with path.open(newline="") as f:
+            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise TaskError(f"{path}: not a text CSV file ({err}); expected a header 'time,x,z' or "
+                        "'time,mcp,pip,dip'") from None
     if not rows:
         raise TaskError(f"{path}: empty file; expected a header 'time,x,z' or 'time,mcp,pip,dip'")
     header = [h.strip().lower() for h in rows[0]]

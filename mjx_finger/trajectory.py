@@ -10,9 +10,20 @@ Fields may carry leading batch axes from ``vmap``.
 from __future__ import annotations
 
 import dataclasses
+import pathlib
+import zipfile
 
 import jax
 import numpy as np
+
+
+class TrajectoryFileError(ValueError):
+    """A file given as a trajectory is missing or is not one (:meth:`Trajectory.load_npz`)."""
+
+
+_TRAILING_SHAPES = {"q_rad": (3,), "qdot_rad_s": (3,), "tip_xz_m": (2,), "joints_xz_m": (4, 2),
+                    "tendon_length_m": (4,), "tendon_force_n": (4,), "key_depth_m": ()}
+"""Each field's shape after the sample axis (``qpos``/``qvel``: any one axis)."""
 
 
 @jax.tree_util.register_dataclass
@@ -59,5 +70,44 @@ class Trajectory:
 
     @classmethod
     def load_npz(cls, path) -> "Trajectory":
-        with np.load(path) as data:
-            return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data})
+        """Read a file :meth:`save_npz` wrote.  Raise :class:`TrajectoryFileError`, naming the
+        file and what is wrong, for a missing file, a folder, a file that is not an ``.npz``
+        of numeric arrays (no pickles are loaded), a missing field or a field of the wrong shape."""
+        path = pathlib.Path(path)
+        if not path.exists():
+            raise TrajectoryFileError(f"trajectory file not found: {path}")
+        if not path.is_file():
+            raise TrajectoryFileError(f"{path} is not a file (a trajectory .npz written by Trajectory.save_npz)")
+        with open(path, "rb") as f:
+            magic = f.read(6)
+        if magic == b"\x93NUMPY":
+            raise TrajectoryFileError(f"{path} is a single .npy array, not a trajectory .npz")
+        if not magic.startswith(b"PK\x03\x04"):  # every .npz is a zip archive
+            raise TrajectoryFileError(f"{path} is not a trajectory: not an .npz file")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                fields = {f.name: data[f.name] for f in dataclasses.fields(cls) if f.name in data}
+        except ValueError as err:  # allow_pickle=False refuses object arrays
+            why = "it holds object (pickled) arrays" if "pickle" in str(err) else f"unreadable ({err})"
+            raise TrajectoryFileError(f"{path} is not a trajectory: {why}") from None
+        except (OSError, EOFError, zipfile.BadZipFile) as err:
+            raise TrajectoryFileError(f"{path} is not a trajectory: unreadable .npz ({err})") from None
+        optional = {"key_depth_m"}
+        missing = [f.name for f in dataclasses.fields(cls) if f.name not in fields and f.name not in optional]
+        if missing:
+            raise TrajectoryFileError(f"{path} is not a trajectory: missing {', '.join(missing)}")
+        for name, a in fields.items():
+            if not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+                raise TrajectoryFileError(f"{path} is not a trajectory: {name} is not numeric ({a.dtype})")
+        lead = fields["time_s"].shape
+        if len(lead) < 1 or lead[-1] < 1:
+            raise TrajectoryFileError(f"{path} is not a trajectory: time_s has shape {lead}, not [T >= 1]")
+        for name, a in fields.items():
+            tail = _TRAILING_SHAPES.get(name)
+            ok = a.shape[:len(lead)] == lead and (a.shape[len(lead):] == tail if tail is not None
+                                                  else name == "time_s" or a.ndim == len(lead) + 1)
+            if not ok:
+                want = "[" + ", ".join(["T"] + [str(d) for d in (tail if tail is not None else ("n",))]) + "]"
+                raise TrajectoryFileError(f"{path} is not a trajectory: {name} has shape {a.shape}, want "
+                                          f"{'[T]' if name == 'time_s' else want} with T = {lead[-1]}")
+        return cls(**fields)

@@ -92,14 +92,22 @@ def load_study(path) -> dict:
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(f"study file not found: {path}")
-    text = path.read_text()
+    if not path.is_file():
+        raise StudyError(f"{path} is not a file; a study is a JSON (or YAML) file {{name, variants: [...]}}")
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as err:
+        raise StudyError(f"{path}: not a text file ({err}); a study is JSON (or YAML)") from None
     if path.suffix.lower() in (".yaml", ".yml"):
         try:
             import yaml
         except ImportError:
             raise StudyError(f"{path}: YAML study files need PyYAML, which is not installed; "
                              "write the study as JSON") from None
-        data = yaml.safe_load(text)
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise StudyError(f"{path}: not valid YAML: {' '.join(str(err).split())}") from None
     else:
         try:
             data = json.loads(text)
