@@ -59,7 +59,10 @@ def parse_args(argv=None, prog: str = "python -m train"):
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="simulate every tendon as a spatial (wrapping) tendon; default: the pulley-routed "
                          "FS, IO, FP as equivalent fixed tendons (the same finger, a cheaper step)")
-    ap.add_argument("--no-video", action="store_true", help="skip the video")
+    ap.add_argument("--no-video", action="store_true",
+                    help="skip the video. Without it a failed render (no GL backend, ...) is a failure: every "
+                         "other result is still written, metrics.json says video: 'failed: <reason>', and the "
+                         "exit code is 3")
     ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz + checkpoint.json (arrays and JSON: "
                          "nothing in them runs on load); an older version's checkpoint.pkl is refused, unopened")
     ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR),
@@ -104,6 +107,13 @@ def main(argv=None, prog: str = "python -m train") -> int:
             "fs_share_pressed", "fs_share_not_pressed", "wall_s", "compile_s", "s_per_step")
     print(" ".join(f"{k}={metrics[k]:.4g}" for k in keys if metrics.get(k) is not None))
     print(f"results in {args.out}: metrics.json, params.npz, {', '.join(metrics['files'])}")
+    from mjx_finger.train.loop import VIDEO_FAILED_EXIT_CODE, video_failed
+
+    if video_failed(metrics):
+        print(f"error: the video was not written ({metrics['video']}); every other result is in {args.out}. "
+              "Pass --no-video to train without one (python -m mjx_finger.render draws it later "
+              "from trajectory.npz)", file=sys.stderr)
+        return VIDEO_FAILED_EXIT_CODE
     return 0
 
 

@@ -597,12 +597,46 @@ def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, i
     with atomic_path(out / "losses.json") as tmp:
         tmp.write_text(json.dumps(losses))
     metrics["files"] = write_figures(setup, tr, losses, out)
+    if not setup.config.video:
+        metrics["video"] = "off (--no-video)"
+    else:  # last, after every other result: a broken renderer loses nothing
+        metrics["video"] = write_video(setup, tr, out)
+        if metrics["video"] == "written":
+            metrics["files"].append("video.mp4")
     write_json(out / "metrics.json", metrics)
     return metrics
 
 
+VIDEO_FAILED_EXIT_CODE = 3
+"""The trainer's exit code when every result but the asked-for video was written."""
+
+
+def video_failed(metrics: dict) -> bool:
+    """Whether the run asked for a video and rendering it failed (``metrics["video"]``)."""
+    return str(metrics.get("video", "")).startswith("failed")
+
+
+def write_video(setup: Setup, tr, out: pathlib.Path) -> str:
+    """Render ``out/video.mp4``; ``"written"``, or ``"failed: <reason>"`` when rendering
+    fails (no GL backend, a broken encoder ...): the caller reports it, the run's other
+    results stay."""
+    target = setup.task.target
+    ref = target.to_trajectory() if target.q_rad is not None else None
+    try:
+        from mjx_finger import render
+
+        cfg = setup.config  # fixed tendons are not drawn: render the same finger with spatial ones
+        shown = _model(cfg, cfg.dt_s, cfg.piano_key, fixed_tendons=False) if cfg.fixed_tendons else setup.model
+        render.render_video(shown, tr, out / "video.mp4", reference=ref if ref is not None else target)
+    except Exception as err:  # noqa: BLE001 - whatever broke, the training result is kept and the failure reported
+        reason = " ".join(str(err).split()) or type(err).__name__
+        return f"failed: {type(err).__name__}: {reason}"
+    return "written"
+
+
 def write_figures(setup: Setup, tr, losses, out: pathlib.Path) -> list[str]:
-    """loss.png, forces.png, trajectory.png, angles.png and video.mp4 (when rendering works)."""
+    """loss.png, forces.png, trajectory.png, angles.png (and keystroke.png); the video is
+    :func:`write_video`'s."""
     files = []
     target = setup.task.target
     ref = target.to_trajectory() if target.q_rad is not None else None
@@ -621,14 +655,4 @@ def write_figures(setup: Setup, tr, losses, out: pathlib.Path) -> list[str]:
     if setup.task.key_stroke_m is not None:
         plots.plot_keystroke(trn, out / "keystroke.png", target=target, stroke_m=setup.task.key_stroke_m)
         files.append("keystroke.png")
-    if setup.config.video:
-        try:
-            from mjx_finger import render
-
-            cfg = setup.config  # fixed tendons are not drawn: render the same finger with spatial ones
-            shown = _model(cfg, cfg.dt_s, cfg.piano_key, fixed_tendons=False) if cfg.fixed_tendons else setup.model
-            render.render_video(shown, trn, out / "video.mp4", reference=ref if ref is not None else target)
-            files.append("video.mp4")
-        except Exception as err:  # noqa: BLE001 - a missing GL backend must not lose the training result
-            print(f"warning: no video written: {err}")
     return files

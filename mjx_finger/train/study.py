@@ -54,6 +54,7 @@ import numpy as np
 from mjx_finger import constants as C
 from mjx_finger.io_utils import atomic_path, write_json
 from mjx_finger.model import ModelError
+from mjx_finger.train import checkpoint as ckpt
 
 DEFAULT_STEPS = 5
 """Optimiser steps per variant for a study (the keystroke's own default is 30): the
@@ -398,8 +399,6 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
     ckpt_name = group_checkpoint_name(configs)
     ckpt_dir = None if checkpoint_dir is None else pathlib.Path(checkpoint_dir)
     as_dicts = [dataclasses.asdict(c) for c in configs]
-
-    from mjx_finger.train import checkpoint as ckpt
 
     ckpt_files = None if ckpt_dir is None else loop.checkpoint_files(ckpt_dir, ckpt_name)
     if resume and ckpt_dir is not None and (ckpt.exists(ckpt_dir, ckpt_name)
@@ -796,7 +795,8 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
                 metrics[i] = m
         else:
             i = g[0]
-            started = resume and (pathlib.Path(configs[i].out) / loop.CHECKPOINT).exists()
+            run_dir = pathlib.Path(configs[i].out)  # (an older version's .pkl: train refuses it)
+            started = resume and (ckpt.exists(run_dir, loop.CHECKPOINT) or (run_dir / f"{loop.CHECKPOINT}.pkl").exists())
             m = loop.train(configs[i], resume=started, progress=progress)
             if "interrupted_at_step" in m:
                 raise StudyInterrupted(f"variant {variants[i]['name']!r} interrupted after step "
@@ -826,7 +826,9 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
               "full_press_fraction": (metrics[0] or {}).get("full_press_fraction", 0.95),
               "command": (" ".join(["python -m train.study", *sys.argv[1:]])
                           if sys.argv[0].endswith("study.py") else None),
-              "variants": rows}
+              "variants": rows,
+              # variants whose asked-for video failed (their other results are written): main exits 3
+              "videos_failed": {v["name"]: m["video"] for v, m in zip(variants, metrics) if loop.video_failed(m)}}
     write_json(out / "study.json", result)
     write_table(rows, result, out)
     plot_force_shares(rows, out / "force_shares.png")
@@ -847,7 +849,9 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the trainer's optimiser")
     ap.add_argument("--linesearch-steps", type=int, default=None,
                     help=f"most trials per L-BFGS line search (default: the study's, else {DEFAULT_LINESEARCH_STEPS})")
-    ap.add_argument("--video", action="store_true", help="render a video per variant")
+    ap.add_argument("--video", action="store_true",
+                    help="render a video per variant; a failed render makes the exit code 3 (the other results "
+                         "are written, the variant's metrics.json says video: 'failed: <reason>')")
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="every tendon spatial (default: constant-arm tendons as fixed tendons, the same finger)")
     ap.add_argument("--sequential", action="store_true", help="train every variant alone (no vmap batching)")
@@ -890,6 +894,10 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     print((pathlib.Path(args.out) / "study.md").read_text())
     print(f"wall time {result['wall_s']:.0f} s; results in {args.out}: "
           "study.md, study.csv, study.json, force_shares.png")
+    if result["videos_failed"]:
+        print(f"error: video not written for {'; '.join(f'{k} ({v})' for k, v in result['videos_failed'].items())}; "
+              "every other result is written. Leave out --video to run without videos", file=sys.stderr)
+        return loop.VIDEO_FAILED_EXIT_CODE
     return 0
 
 
