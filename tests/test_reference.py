@@ -72,8 +72,9 @@ def test_thesis_full_grasp_reproduced():
     err = np.abs(theta_end - np.array([0.14549, -1.86867, -3.55853]))
     print(f"\nfull grasp: final theta {theta_end}, |err| {err.max():.2e} rad")
     assert tr.time_s[-1] == pytest.approx(1.0) and tr.q_rad.shape == (1001, 3)
-    assert err.max() < 1e-4
-    # thesis: tip at (-0.0321, -0.0396)
+    # measured 2.3e-6 rad; the thesis prints 5 decimals (rounding alone: <= 5e-6). Was 1e-4
+    assert err.max() < 3e-5
+    # thesis: tip at (-0.0321, -0.0396), printed to 0.1 mm: the bound is that rounding, not our error
     np.testing.assert_allclose(tr.tip_xz_m[-1], [-0.0321, -0.0396], atol=1e-4)
 
 
@@ -91,7 +92,7 @@ def test_mass_matrix_matches_mujoco(model, params):
     ref = jax.jit(jax.vmap(lambda x: R.mass_matrix_q(x, params)))(jnp.asarray(q))
     err = _rel(mj, ref)
     print(f"\nmass matrix: max rel err {err:.2e} over {N_STATES} states")
-    assert err < 1e-8
+    assert err < 5e-14  # measured 7.1e-16 (float64 rounding); was 1e-8
 
 
 def test_bias_and_qacc_match_mujoco(model, params):
@@ -110,7 +111,8 @@ def test_bias_and_qacc_match_mujoco(model, params):
     a_ref = jax.jit(jax.vmap(lambda x, v, t: R.qacc(x, v, tau_q=t, params=params)))(q, qdot, tau)
     eb, ea = _rel(bias_mj, b_ref), _rel(qacc_mj, a_ref)
     print(f"\nbias: max rel err {eb:.2e}; qacc (random joint torques): {ea:.2e}")
-    assert eb < 1e-6 and ea < 1e-6
+    assert eb < 5e-14  # measured 7.3e-16; was 1e-6
+    assert ea < 5e-13  # measured 8.9e-15 (the solve through M adds its condition number); was 1e-6
 
 
 def test_qacc_under_tendon_forces_matches_mujoco(model, params):
@@ -128,7 +130,7 @@ def test_qacc_under_tendon_forces_matches_mujoco(model, params):
     a_ref = jax.jit(jax.vmap(lambda x, v, f: R.qacc(x, v, forces_n=f, params=params)))(q, qdot, forces)
     err = _rel(qacc_mj, a_ref)
     print(f"\nqacc (tendon forces, ED = 0): max rel err {err:.2e}")
-    assert err < 1e-6
+    assert err < 5e-13  # measured 1.2e-14; was 1e-6
 
 
 # --- moment arms ------------------------------------------------------------------
@@ -150,10 +152,14 @@ def test_moment_arms_match_mjcf(model):
     ed_dip_typ = dev[typical, ed, 2].max()
     print(f"\nmoment arms: constant arms max dev {const.max():.2e} m; ED-PIP max dev {ed_pip * 1e3:.2f} mm; "
           f"ED-DIP max dev {ed_dip * 1e3:.2f} mm (full range), {ed_dip_typ * 1e3:.2f} mm with DIP <= 50 deg")
-    assert const.max() < 1e-6
-    assert ed_pip < 3e-3
-    assert ed_dip_typ < 3e-3
-    assert ed_dip < 6e-3  # the T-strings go slack at deep DIP flexion (see docs/reference.md)
+    # Deterministic (300 fixed states).  The constant arms are exact (measured 2.8e-17 m, was 1e-6);
+    # the ED arms are a model difference (the fitted T-string geometry), not rounding, so their
+    # bounds sit just above the measured deviations: a refit that makes them worse fails.
+    assert const.max() < 1e-15
+    assert ed_pip < 3e-3  # measured 2.85 mm
+    assert ed_dip_typ < 2.2e-3  # measured 1.83 mm with DIP <= 50 deg; was 3 mm
+    assert ed_dip < 5e-3  # measured 4.40 mm on an arm of up to 7.7 mm: the T-strings go slack at deep
+    #                       DIP flexion (see docs/reference.md); was 6 mm
 
 
 # --- trajectories: MJX vs the joint-torque reference ---------------------------------
@@ -205,7 +211,9 @@ def test_trajectory_matches_joint_torque_reference(model, params, mjx_rollout, n
     err = np.degrees(np.abs(q_sim - q_ref).max(axis=0))
     print(f"\n{name}: max joint-angle error MCP/PIP/DIP {err.round(3)} deg; closest to a limit {margin:.1f} deg")
     assert margin > 1.0
-    assert err.max() < 0.5
+    # measured 0.065 deg (constant, PIP) and 0.060 deg (time-varying, DIP): a model difference (the
+    # MJCF's approximate ED-DIP arm, the integrators), deterministic, so ~2x, not 10x (was 0.5 deg)
+    assert err.max() < 0.15
 
 
 # --- API details -------------------------------------------------------------------

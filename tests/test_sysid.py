@@ -125,8 +125,10 @@ def test_replay_cli_json(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert out["recording"] == "0PIP" and out["rows"] == 159
     assert 0 < out["rmse_m"] < out["mean_error_m"] * 2 and out["mean_error_m"] > 0
-    # the time-free path error is there (the default, index-fitted set: 0.0145 m on 0PIP)
-    assert 0 < out["path_rmse_m"] < 0.05
+    # the time-free path error of the default, index-fitted set on 0PIP: measured 0.01465 m (C MuJoCo,
+    # deterministic). A fit quality, not rounding: the bound sits ~10 % above it (was 0.05 m), so a
+    # worse model or replay fails; a refit that improves it needs only the comment updated
+    assert 0.005 < out["path_rmse_m"] < 0.016
     assert (tmp_path / "tip_path.png").stat().st_size > 1000
     assert json.loads((tmp_path / "replay.json").read_text())["rmse_m"] == out["rmse_m"]
     # the thesis' MJCF, text output
