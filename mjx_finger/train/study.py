@@ -54,6 +54,7 @@ import numpy as np
 from mjx_finger import constants as C
 from mjx_finger.io_utils import atomic_path, write_json
 from mjx_finger.model import ModelError
+from mjx_finger.train import checkpoint as ckpt
 
 DEFAULT_STEPS = 5
 """Optimiser steps per variant for a study (the keystroke's own default is 30): the
@@ -92,14 +93,22 @@ def load_study(path) -> dict:
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(f"study file not found: {path}")
-    text = path.read_text()
+    if not path.is_file():
+        raise StudyError(f"{path} is not a file; a study is a JSON (or YAML) file {{name, variants: [...]}}")
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as err:
+        raise StudyError(f"{path}: not a text file ({err}); a study is JSON (or YAML)") from None
     if path.suffix.lower() in (".yaml", ".yml"):
         try:
             import yaml
         except ImportError:
             raise StudyError(f"{path}: YAML study files need PyYAML, which is not installed; "
                              "write the study as JSON") from None
-        data = yaml.safe_load(text)
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise StudyError(f"{path}: not valid YAML: {' '.join(str(err).split())}") from None
     else:
         try:
             data = json.loads(text)
@@ -351,8 +360,9 @@ class StudyInterrupted(KeyboardInterrupt):
 
 
 def group_checkpoint_name(configs) -> str:
-    """The checkpoint file (in the study folder) of a batch of variants."""
-    return f"checkpoint-{pathlib.Path(configs[0].out).name}-x{len(configs)}.pkl"
+    """The checkpoint's stem (in the study folder) of a batch of variants: ``STEM.npz`` +
+    ``STEM.json`` (:mod:`mjx_finger.train.checkpoint`)."""
+    return f"checkpoint-{pathlib.Path(configs[0].out).name}-x{len(configs)}"
 
 
 def train_batched(configs, progress: bool = True, label: str = "batch", setups=None,
@@ -390,10 +400,14 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
     ckpt_dir = None if checkpoint_dir is None else pathlib.Path(checkpoint_dir)
     as_dicts = [dataclasses.asdict(c) for c in configs]
 
-    if resume and ckpt_dir is not None and (ckpt_dir / ckpt_name).exists():
-        state = loop.load_checkpoint(ckpt_dir, ckpt_name)
+    ckpt_files = None if ckpt_dir is None else loop.checkpoint_files(ckpt_dir, ckpt_name)
+    if resume and ckpt_dir is not None and (ckpt.exists(ckpt_dir, ckpt_name)
+                                            or (ckpt_dir / f"{ckpt_name}.pkl").exists()):
+        # an older version's .pkl is refused here, unopened
+        state = loop.load_checkpoint(ckpt_dir, ckpt_name, templates={"opt_state": opt_init(stack(
+            [loop._strong(s.controller.init(jax.random.PRNGKey(c.seed))) for s, c in zip(setups, configs)]))})
         if len(state["configs"]) != B or not all(loop._same_run(a, b) for a, b in zip(state["configs"], as_dicts)):
-            raise loop.TrainingError(f"--resume: {ckpt_dir / ckpt_name} was written by a different study "
+            raise loop.TrainingError(f"--resume: {ckpt_files} was written by a different study "
                                      "configuration; delete it or use another --out")
         params, opt_state = loop._strong(state["params"]), loop._strong(state["opt_state"])
         start, losses = int(state["step"]), [[float(v) for v in x] for x in state["losses"]]
@@ -401,7 +415,7 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         active, failure = np.asarray(state["active"], dtype=bool).copy(), list(state["failure"])
         init_rmse, compile_s, wall_before = list(state["init_rmse"]), state["compile_s"], float(state["wall_s"])
         if progress:
-            print(f"resuming {label} at step {start} from {ckpt_dir / ckpt_name}", flush=True)
+            print(f"resuming {label} at step {start} from {ckpt_files}", flush=True)
     else:
         params0 = [loop._strong(loop.initial_params(s)) for s in setups]
         params = stack(params0)
@@ -470,7 +484,7 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
                 checkpoint(step + 1)
     bar.close()
     if interrupted is not None:
-        where = f"saved in {ckpt_dir / ckpt_name}" if ckpt_dir is not None else "not saved (no checkpoint folder)"
+        where = f"saved in {ckpt_files}" if ckpt_dir is not None else "not saved (no checkpoint folder)"
         raise StudyInterrupted(f"{label}: interrupted by signal {stop.signal} after step {interrupted}; state {where}")
     wall_s = wall_before + time.perf_counter() - t_start
     results = []
@@ -489,7 +503,8 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         write_json(out / "metrics.json", m)
         results.append(m)
     if ckpt_dir is not None:
-        (ckpt_dir / ckpt_name).unlink(missing_ok=True)
+        for f in reversed(ckpt.paths(ckpt_dir, ckpt_name)):  # the JSON first: an .npz alone is no checkpoint
+            f.unlink(missing_ok=True)
     return results
 
 
@@ -780,7 +795,8 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
                 metrics[i] = m
         else:
             i = g[0]
-            started = resume and (pathlib.Path(configs[i].out) / loop.CHECKPOINT).exists()
+            run_dir = pathlib.Path(configs[i].out)  # (an older version's .pkl: train refuses it)
+            started = resume and (ckpt.exists(run_dir, loop.CHECKPOINT) or (run_dir / f"{loop.CHECKPOINT}.pkl").exists())
             m = loop.train(configs[i], resume=started, progress=progress)
             if "interrupted_at_step" in m:
                 raise StudyInterrupted(f"variant {variants[i]['name']!r} interrupted after step "
@@ -810,7 +826,9 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
               "full_press_fraction": (metrics[0] or {}).get("full_press_fraction", 0.95),
               "command": (" ".join(["python -m train.study", *sys.argv[1:]])
                           if sys.argv[0].endswith("study.py") else None),
-              "variants": rows}
+              "variants": rows,
+              # variants whose asked-for video failed (their other results are written): main exits 3
+              "videos_failed": {v["name"]: m["video"] for v, m in zip(variants, metrics) if loop.video_failed(m)}}
     write_json(out / "study.json", result)
     write_table(rows, result, out)
     plot_force_shares(rows, out / "force_shares.png")
@@ -831,7 +849,9 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"], help="the trainer's optimiser")
     ap.add_argument("--linesearch-steps", type=int, default=None,
                     help=f"most trials per L-BFGS line search (default: the study's, else {DEFAULT_LINESEARCH_STEPS})")
-    ap.add_argument("--video", action="store_true", help="render a video per variant")
+    ap.add_argument("--video", action="store_true",
+                    help="render a video per variant; a failed render makes the exit code 3 (the other results "
+                         "are written, the variant's metrics.json says video: 'failed: <reason>')")
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="every tendon spatial (default: constant-arm tendons as fixed tendons, the same finger)")
     ap.add_argument("--sequential", action="store_true", help="train every variant alone (no vmap batching)")
@@ -874,6 +894,10 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     print((pathlib.Path(args.out) / "study.md").read_text())
     print(f"wall time {result['wall_s']:.0f} s; results in {args.out}: "
           "study.md, study.csv, study.json, force_shares.png")
+    if result["videos_failed"]:
+        print(f"error: video not written for {'; '.join(f'{k} ({v})' for k, v in result['videos_failed'].items())}; "
+              "every other result is written. Leave out --video to run without videos", file=sys.stderr)
+        return loop.VIDEO_FAILED_EXIT_CODE
     return 0
 
 
