@@ -14,39 +14,154 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mjx_finger import constants as C
 from mjx_finger.model import ModelError, load_model
 from mjx_finger.sim import SimulationError, check_trajectory, rollout_c, rollout_jit, to_mjx
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
-finite_or_not = st.one_of(st.floats(-50, 80), st.sampled_from([np.nan, np.inf, -np.inf, 0.0, 40.0, 40.0001]))
+# The physical ranges the valid test draws from: every parameter within a factor 2 of the
+# thesis' (damping, masses, one tendon's moment arms, the 1 ms step), tensions 0..40 N held for
+# 1..50 steps.  Measured over 1500 seeded draws and the 64 corners of this box with bang-bang
+# 0/40 N forces (C MuJoCo, 100-200 steps): none diverged; the worst limit overshoot was
+# 0.178 rad (10.2 deg, a 2 ms step stretches the 2 ms limits' time constant to 4 ms), the
+# fastest joint 99 rad/s.  The bounds below are about 1.7-2x those figures.  (Zero damping with
+# a tenth of the masses does diverge: it is outside this box, and the error is tested below.)
+LIMIT_MARGIN_RAD = 0.3
+SANE_SPEED_RAD_S = 200.0
+HORIZON_STEPS = (50, 200)
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    damping=st.floats(-1.0, 5.0),
-    mass=st.floats(-0.01, 1.0),
-    arm_scale=st.floats(-1.0, 3.0),
-    timestep=st.floats(-0.001, 0.02),
-    forces=st.lists(st.lists(finite_or_not, min_size=4, max_size=4), min_size=0, max_size=40),
-)
-def test_random_parameters_and_forces_never_crash(damping, mass, arm_scale, timestep, forces):
-    """Any parameters and forces: a finite, sane trajectory or one of our documented errors."""
-    try:
-        m = load_model(damping_nms={"PIP": damping}, masses_kg={"middle": mass},
-                       moment_arm_scale={("FP", "MCP"): arm_scale}, timestep_s=timestep)
-    except ModelError as err:
-        assert str(err)  # bad parameters are refused with a message
-        return
-    f = np.array(forces, dtype=float).reshape(-1, 4)
-    try:
-        tr = rollout_c(m, f)
-    except SimulationError as err:
-        assert str(err)
-        return
-    assert np.isfinite(tr.qpos).all() and np.isfinite(tr.qvel).all()
-    assert len(tr.time_s) == len(f)
-    check_trajectory(tr)
+def _factor():
+    return st.floats(0.5, 2.0)
+
+
+@st.composite
+def _valid_case(draw):
+    options = {
+        "damping_nms": {j: draw(_factor()) * C.JOINT_DAMPING_NMS[j] for j in C.JOINTS},
+        "masses_kg": {b: draw(_factor()) * m for b, m in zip(C.BODIES, C.MASSES_KG)},
+        "moment_arm_scale": {draw(st.sampled_from(C.TENDONS)): draw(_factor())},
+        "timestep_s": 0.001 * draw(_factor()),
+    }
+    steps = draw(st.integers(*HORIZON_STEPS))
+    hold = draw(st.integers(1, 50))
+    level = st.one_of(st.floats(0.0, 40.0), st.sampled_from([0.0, 40.0]))
+    knots = draw(st.lists(st.lists(level, min_size=4, max_size=4),
+                          min_size=-(-steps // hold), max_size=-(-steps // hold)))
+    forces_n = np.repeat(np.array(knots, dtype=float), hold, axis=0)[:steps]
+    return options, forces_n
+
+
+def test_random_valid_parameters_and_forces_give_sane_trajectories():
+    """Valid models and forces run the full horizon and come back finite and sane; at least
+    80 % of the examples must reach a full rollout (measured: 300 of 300, 100 %), so the sane-trajectory
+    branch is what this test exercises."""
+    outcomes = []
+
+    @settings(max_examples=300, deadline=None, database=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(_valid_case())
+    def run(case):
+        options, forces_n = case
+        m = load_model(**options)
+        try:
+            tr = rollout_c(m, forces_n)
+        except SimulationError as err:
+            assert "diverged" in str(err)  # allowed, but counted against the 80 %
+            outcomes.append(False)
+            return
+        q, v = np.asarray(tr.qpos), np.asarray(tr.qvel)
+        assert len(tr.time_s) == len(forces_n)
+        assert np.isfinite(q).all() and np.isfinite(v).all()
+        lo, hi = m.jnt_range[:3, 0], m.jnt_range[:3, 1]
+        qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
+        assert (q[:, qadr] >= lo - LIMIT_MARGIN_RAD).all() and (q[:, qadr] <= hi + LIMIT_MARGIN_RAD).all(), \
+            (options, np.degrees(q[:, qadr]).min(0), np.degrees(q[:, qadr]).max(0))
+        assert np.abs(v).max() < SANE_SPEED_RAD_S, (options, np.abs(v).max())
+        assert check_trajectory(tr) is tr
+        outcomes.append(True)
+
+    run()
+    assert len(outcomes) >= 250, f"only {len(outcomes)} examples ran"
+    full = sum(outcomes) / len(outcomes)
+    print(f"{sum(outcomes)} of {len(outcomes)} valid examples ran the full horizon")
+    assert full >= 0.8, f"only {full:.0%} of {len(outcomes)} valid examples ran the full horizon"
+
+
+_BAD_NUMBERS = st.sampled_from([np.nan, np.inf, -np.inf, -1.0, -1e-9])
+
+
+@st.composite
+def _invalid_option(draw):
+    """One bad option value: (options, the message load_model must give)."""
+    kind = draw(st.sampled_from(["damping", "mass", "arm", "timestep", "max_force", "range", "joint"]))
+    bad = draw(_BAD_NUMBERS)
+    nonpositive = draw(st.one_of(_BAD_NUMBERS, st.just(0.0)))
+    if kind == "damping":
+        return {"damping_nms": {"PIP": bad}}, r"damping for PIP must be >= 0 N\*m\*s/rad"
+    if kind == "mass":
+        return {"masses_kg": {"middle": nonpositive}}, r"mass of middle must be > 0 kg"
+    if kind == "arm":
+        return {"moment_arm_scale": {("FP", "MCP"): nonpositive}}, r"moment-arm scale for FP@MCP must be a positive"
+    if kind == "timestep":
+        return {"timestep_s": nonpositive}, r"timestep_s must be > 0"
+    if kind == "max_force":
+        return {"max_force_n": {"ED": nonpositive}}, r"max force of ED must be > 0 N"
+    if kind == "range":
+        lo = draw(st.floats(-40.0, 100.0))
+        return {"joint_range_deg": {"DIP": (lo, lo - draw(st.floats(0.0, 50.0)))}}, r"joint range of DIP must have lower < upper"
+    return {"damping_nms": {"PIPP": 0.1}}, r"unknown joint\(s\) in damping_nms \['PIPP'\]"
+
+
+@settings(max_examples=40, deadline=None, database=None, derandomize=True)
+@given(_invalid_option())
+def test_invalid_options_are_refused_with_our_message(case):
+    options, message = case
+    with pytest.raises(ModelError, match=message):
+        load_model(**options)
+
+
+@st.composite
+def _invalid_forces(draw):
+    """Bad forces for a valid model: (forces, the message rollout_c must give)."""
+    steps = draw(st.integers(1, 30))
+    good = np.array(draw(st.lists(st.floats(0.0, 40.0), min_size=4 * steps, max_size=4 * steps))).reshape(steps, 4)
+    kind = draw(st.sampled_from(["nonfinite", "negative", "too_big", "shape", "empty"]))
+    k, j = draw(st.integers(0, steps - 1)), draw(st.integers(0, 3))
+    if kind == "nonfinite":
+        good[k, j] = draw(st.sampled_from([np.nan, np.inf, -np.inf]))
+        return good, r"forces_n contains NaN/inf \(first at index"
+    if kind == "negative":
+        good[k, j] = -draw(st.floats(1e-6, 100.0))
+        return good, r"forces_n must be >= 0 N \(tendons only pull\)"
+    if kind == "too_big":
+        good[k, j] = 40.0 + draw(st.floats(1e-6, 1e6))
+        return good, r"forces_n exceeds the actuator range \(max \[40.0, 40.0, 40.0, 40.0\] N\)"
+    if kind == "shape":
+        cols = draw(st.sampled_from([1, 3, 5, 8]))
+        return np.zeros((steps, cols)), r"forces_n must have shape \[T, 4\]"
+    return np.zeros(draw(st.sampled_from([(0, 4), (4,), ()]))), r"forces_n must have shape \[T, 4\]"
+
+
+@settings(max_examples=60, deadline=None, database=None, derandomize=True)
+@given(_invalid_forces())
+def test_invalid_forces_are_refused_with_our_message(case):
+    forces_n, message = case
+    with pytest.raises(SimulationError, match=message):
+        rollout_c(_MODEL, forces_n)
+
+
+_MODEL = load_model()
+
+
+def test_parameters_outside_the_physical_box_diverge_with_our_message():
+    """Zero damping and a tenth of the masses under 40 N flexion: the joints pass 500 rad/s
+    within 10 steps (measured: step 3 at a 2 ms step), reported as our error."""
+    m = load_model(damping_nms={j: 0.0 for j in C.JOINTS},
+                   masses_kg={b: 0.01 for b in C.BODIES}, moment_arm_scale={"FP": 0.5}, timestep_s=0.002)
+    with pytest.raises(SimulationError, match=r"diverged at t = .* s: step \d+, a joint moves at"):
+        rollout_c(m, np.tile([40.0, 40.0, 40.0, 0.0], (100, 1)))
 
 
 def test_a_diverging_simulation_is_reported_not_returned():
