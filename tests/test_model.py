@@ -66,12 +66,27 @@ def test_mjx_tendon_geometry_matches_c_and_is_finite(finger_model, finger_mjx):
 
 
 def test_named_elements_exist(finger_model):
-    for t in C.TENDONS:
-        assert finger_model.tendon(t).id >= 0 and finger_model.actuator(t).id >= 0
-    for j in C.JOINTS:
-        assert finger_model.joint(j).id >= 0
-    assert finger_model.site("fingertip").id >= 0
-    np.testing.assert_allclose(finger_model.actuator_ctrlrange, [[0, C.MAX_TENDON_FORCE_N]] * 4)
+    """The API's names are the finger's elements, in the API's order and wired as documented
+    (a misspelled name is -1: ``id >= 0`` alone could not fail)."""
+    m = finger_model
+    obj = mujoco.mjtObj
+    assert (m.ntendon, m.nu, m.njnt) == (4, 4, 3)
+    assert [mujoco.mj_name2id(m, obj.mjOBJ_TENDON, t) for t in C.TENDONS] == [0, 1, 2, 3]
+    assert [mujoco.mj_name2id(m, obj.mjOBJ_ACTUATOR, t) for t in C.TENDONS] == [0, 1, 2, 3]
+    assert [mujoco.mj_name2id(m, obj.mjOBJ_JOINT, j) for j in C.JOINTS] == [0, 1, 2]
+    for kind, name in ((obj.mjOBJ_TENDON, "FSS"), (obj.mjOBJ_ACTUATOR, "fp"), (obj.mjOBJ_JOINT, "MPC"),
+                       (obj.mjOBJ_SITE, "fingertips")):
+        assert mujoco.mj_name2id(m, kind, name) == -1, name
+    # each actuator pulls its own tendon (a tendon transmission, gear -1: positive tension shortens it)
+    np.testing.assert_array_equal(m.actuator_trntype, [mujoco.mjtTrn.mjTRN_TENDON] * 4)
+    np.testing.assert_array_equal(m.actuator_trnid[:, 0], [m.tendon(t).id for t in C.TENDONS])
+    np.testing.assert_array_equal(m.actuator_gear[:, 0], [-1.0] * 4)
+    # three hinges about +y, MCP on the proximal phalanx ... DIP on the distal; the tip on the distal
+    np.testing.assert_array_equal(m.jnt_type, [mujoco.mjtJoint.mjJNT_HINGE] * 3)
+    np.testing.assert_array_equal(m.jnt_axis, [[0, 1, 0]] * 3)
+    assert [m.body(m.jnt_bodyid[m.joint(j).id]).name for j in C.JOINTS] == list(C.BODIES)
+    assert m.site_bodyid[m.site("fingertip").id] == m.body("distal").id
+    np.testing.assert_allclose(m.actuator_ctrlrange, [[0, C.MAX_TENDON_FORCE_N]] * 4)
 
 
 def test_inertial_parameters(finger_model):

@@ -2,6 +2,7 @@
 
 import json
 import os
+import pathlib
 import subprocess
 import sys
 
@@ -166,16 +167,50 @@ def test_bogus_backend_subprocess():
     assert "libegl1" in out.stderr and "libosmesa6" in out.stderr
 
 
-def test_plots_write_pngs(tmp_path, traj, finger_model):
+def test_plots_draw_the_data(tmp_path, traj, finger_model, monkeypatch):
+    """Each plot draws the numbers it is given (each figure's lines are captured as it is
+    saved), in the documented units, and writes a PNG that changes with the data."""
+    drawn = {}
+    save = plots._save
+
+    def capture(fig, path):
+        drawn[pathlib.Path(path).name] = [line.get_xydata().copy() for ax in fig.axes for line in ax.lines]
+        return save(fig, path)
+
+    monkeypatch.setattr(plots, "_save", capture)
     ref = rollout_c(finger_model, _forces(200, FP=4.0))
     iterates = [rollout_c(finger_model, _forces(50, FP=a)).tip_xz_m for a in (2.0, 4.0, 6.0)]
+    losses = np.geomspace(1.0, 1e-3, 40)
     paths = [
-        plots.plot_loss(np.geomspace(1.0, 1e-3, 40), tmp_path / "loss.png"),
+        plots.plot_loss(losses, tmp_path / "loss.png"),
         plots.plot_forces(traj, tmp_path / "forces.png", reference=ref),
         plots.plot_trajectory(traj, tmp_path / "tip.png", reference=ref, iterates=iterates),
         plots.plot_joint_angles(traj, tmp_path / "angles.png", reference=ref),
     ]
-    for p in paths:
-        data = p.read_bytes()
-        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, p
     assert sorted(x.name for x in tmp_path.iterdir()) == ["angles.png", "forces.png", "loss.png", "tip.png"]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", p
+
+    def has_line(name, x, y):
+        return any(d.shape == (len(x), 2) and np.allclose(d[:, 0], x, rtol=0, atol=1e-12)
+                   and np.allclose(d[:, 1], y, rtol=0, atol=1e-9) for d in drawn[name])
+
+    np.testing.assert_allclose(drawn["loss.png"][0], np.c_[np.arange(40), losses])
+    for i in range(4):  # tensions in N, the run's solid and the reference's dashed
+        assert has_line("forces.png", traj.time_s, traj.tendon_force_n[:, i]), i
+        assert has_line("forces.png", ref.time_s, ref.tendon_force_n[:, i]), i
+    for i in range(3):  # flexion in degrees
+        assert has_line("angles.png", traj.time_s, np.degrees(traj.q_rad[:, i])), i
+        assert has_line("angles.png", ref.time_s, np.degrees(ref.q_rad[:, i])), i
+    tip_mm, ref_mm = 1000 * np.asarray(traj.tip_xz_m), 1000 * np.asarray(ref.tip_xz_m)
+    assert has_line("tip.png", tip_mm[:, 0], tip_mm[:, 1]) and has_line("tip.png", ref_mm[:, 0], ref_mm[:, 1])
+    for it in iterates:
+        assert has_line("tip.png", 1000 * it[:, 0], 1000 * it[:, 1])
+    assert not has_line("tip.png", ref_mm[:50, 0] + 1.0, ref_mm[:50, 1])  # the check can fail
+
+    # the pixels follow the data: the same plot of two different runs differs
+    plots.plot_joint_angles(ref, tmp_path / "angles_ref.png")
+    plots.plot_joint_angles(traj, tmp_path / "angles_run.png")
+    a, b = (iio.imread(tmp_path / n) for n in ("angles_run.png", "angles_ref.png"))
+    differ = float(np.mean(np.any(a != b, axis=-1)))
+    assert a.shape == b.shape and differ > 0.01  # measured: 9.5 % of the pixels differ

@@ -65,6 +65,10 @@ def test_losses_have_the_documented_values(finger_model):
     shifted = Target(time_s=target.time_s, tip_xz_m=target.tip_xz_m + np.array([0.003, -0.004]))
     # per-coordinate RMSE: sqrt((0.003^2 + 0.004^2) / 2)
     assert float(fingertip_rmse_m(tr, shifted)) == pytest.approx(math.sqrt((9e-6 + 16e-6) / 2))
+    # a combined loss against a known offset: tip sqrt(12.5e-6) m, angles (0.01, 0.02, -0.02) rad
+    offset = shifted.replace(q_rad=target.q_rad + np.array([0.01, 0.02, -0.02]))
+    expected = math.sqrt(12.5e-6) + 2 * math.sqrt((1e-4 + 4e-4 + 4e-4) / 3)  # 0.0381766...
+    assert float(parse_loss("tip+2*joint_angles")(tr, offset)) == pytest.approx(expected, rel=1e-12)
     assert float(parse_loss("tip+2*joint_angles")(tr, target)) == pytest.approx(0.0, abs=1e-15)
     weighted = shifted.replace(weight=np.r_[np.ones(50), np.zeros(51)])
     assert float(fingertip_rmse_m(tr, weighted)) == pytest.approx(math.sqrt(12.5e-6))
