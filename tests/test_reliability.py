@@ -193,27 +193,44 @@ def reference(tmp_path_factory):
     return path
 
 
+# The cut run: the real trainer, which sends itself SIGTERM during update KILL_AT_STEP (an OS
+# signal through the trainer's own handler), so the kill always lands mid-run however fast the
+# machine; the old version waited for a checkpoint file and skipped when the run finished first.
+KILL_AT_STEP = 50
+_KILLED_RUN = f"""
+import os, signal, sys
+from mjx_finger.train import loop
+from mjx_finger.train.__main__ import main
+make_update = loop.make_update
+def killing_make_update(setup):
+    update, calls = make_update(setup), [0]
+    def wrapped(*args):
+        calls[0] += 1
+        if calls[0] == {KILL_AT_STEP}:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return update(*args)
+    return wrapped
+loop.make_update = killing_make_update
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_killed_training_resumes_to_the_same_result(tmp_path, reference):
-    """SIGTERM mid-run in a subprocess: checkpoint saved, exit 130; --resume finishes with
-    losses bit-identical to an uninterrupted run of the same command."""
+    """SIGTERM mid-run (during step KILL_AT_STEP of 200, deterministically): checkpoint saved
+    at that step, exit 130; --resume finishes with losses bit-identical to an uninterrupted
+    run of the same command."""
     steps = 200
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     full = tmp_path / "full"
     subprocess.run(_train_cmd(full, reference, steps), check=True, cwd=REPO, env=env, capture_output=True)
 
     cut = tmp_path / "cut"
-    proc = subprocess.Popen(_train_cmd(cut, reference, steps), cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    checkpoint = cut / "checkpoint.json"  # written after checkpoint.npz
-    deadline = time.time() + 300
-    while not checkpoint.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the signal arrived (machine too fast for this test)")
-    assert proc.returncode == 130, err
-    assert "checkpoint saved at step" in out
+    args = _train_cmd(cut, reference, steps)[3:]  # after [python, -m, train]
+    proc = subprocess.run([sys.executable, "-c", _KILLED_RUN, *args], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 130, (proc.returncode, proc.stderr[-2000:])
+    assert f"checkpoint saved at step {KILL_AT_STEP} " in proc.stdout, proc.stdout
+    assert (cut / "checkpoint.json").exists() and (cut / "checkpoint.npz").exists()
     assert not (cut / "metrics.json").exists()
     assert not list(cut.glob(".*tmp*")), "a temporary file was left behind"
 
