@@ -141,7 +141,14 @@ def test_trained_keystroke_writes_key_metrics(tmp_path, tiny_keystroke_study):
     assert (out / "keystroke.png").stat().st_size > 10_000
     tr = np.load(out / "trajectory.npz")
     assert saved["key_depth_max_m"] == pytest.approx(tr["key_depth_m"].max())
-    assert 0.0 < saved["key_depth_max_m"] < 2 * saved["key_stroke_m"]  # pressed, not tunnelled through
+    # the figures it must reach after its one Adam step (measured: 19.30 mm, full at 0.579 s,
+    # 9.65 N peak key force, fingertip RMSE 0.85 mm): a full press (>= 95 % of the 20 mm stroke)
+    # inside the planned press (0.40-0.60 s), not through the key bed, with the key spring's force
+    assert saved["reached_full_stroke"] is True
+    assert 0.95 * saved["key_stroke_m"] <= saved["key_depth_max_m"] < saved["key_stroke_m"] + 0.0005
+    assert 0.40 <= saved["time_to_full_press_s"] <= 0.65
+    assert 9.0 <= saved["peak_key_force_n"] <= 11.0  # the spring: 9.5-10 N between 19 and 20 mm
+    assert saved["fingertip_rmse_m"] < 0.002
     # the unloaded comparison: the same path, no key, no depth term
     setup = build(TrainConfig(task="keystroke", out=str(tmp_path / "nokey"), dt_s=0.005, piano_key=False))
     assert setup.loss_spec == "tip+" + piano.EFFORT_WEIGHT_SPEC

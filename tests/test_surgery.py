@@ -173,6 +173,18 @@ def test_tiny_study_writes_its_tables(tiny_keystroke_study):
     assert [r["variant"] for r in rows] == ["intact", "FS cut"] and rows[1]["share_FS"] == "0"
     md = (out / "study.md").read_text()
     assert "| FS cut |" in md and "## Verdicts" in md and "FS cut (0 N)" in md
+    # the figures after the one Adam step (measured: intact 19.30 mm, full press; FS cut 13.53 mm,
+    # loss 8.9x intact): the intact finger presses, the FS-cut one does not, by a margin
+    assert intact["success"] and intact["key_depth_max_m"] >= 0.019
+    assert not cut["success"] and 0.005 < cut["key_depth_max_m"] < 0.018
+    assert cut["final_loss"] > 3 * intact["final_loss"]
+    # and the static bound's verdicts (measured: intact 14.41 N in the pressed posture; FS cut
+    # 1.87 N there, but 18.31 N with the PIP against its stop): presses / not found
+    assert intact["evidence"] == "presses" and cut["evidence"] == "not found"
+    assert intact["key_bound_n"] == pytest.approx(14.41, abs=0.05) and intact["key_needed_n"] == pytest.approx(10.0)
+    assert cut["key_bound_n"] < 10.0 <= cut["key_bound_best_n"]
+    assert [r["evidence"] for r in rows] == ["presses", "not found"]
+    assert "| 14.4 | 24.3 | presses |" in md and "not found: the bound allows 18.3 N" in md
 
 
 def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch):

@@ -9,7 +9,12 @@ which tendons do the work:
 * ``DIR/<variant>/``: each variant's training run (metrics.json, plots, video with ``--video``);
 * ``DIR/study.md`` and ``DIR/study.csv``: one row per variant: success (the key reached
   its full stroke), key depth, final loss, peak force and force share per tendon
-  while the key is pressed, and a verdict line explained by those numbers;
+  while the key is pressed, the static key-force bound (``mjx_finger.key_bound``: the
+  largest key force the tendons can hold at the bottom of the stroke, in the intact
+  pressed posture and in the best pressing posture) and the verdict it gives: presses
+  (training reached the full press), cannot (the best bound is below the key's 10 N),
+  not found (the bound allows it, training did not get there), with a line explained by
+  those numbers;
 * ``DIR/study.json``: every number, the groups that were batched, the wall time;
 * ``DIR/force_shares.png``: each tendon's share of the total tendon force while the key
   is pressed, one stacked bar per variant.
@@ -612,6 +617,20 @@ def verdict(row: dict, ref: dict | None) -> str:
                 text += f" ({gain} takes up the load: {ref['force_share'][gain]:.0%} intact -> {shares[gain]:.0%})"
         if sat:
             text += f"; {sat_txt} (no reserve)"
+    elif row.get("evidence") is not None:  # the static bound decides between cannot and not found
+        needed, at, best = row["key_needed_n"], row["key_bound_n"], row["key_bound_best_n"]
+        posture = ", ".join(f"{a:.0f}" for a in row["key_bound_best_posture_deg"])
+        if row["evidence"] == "cannot":
+            text = (f"cannot press: the tendons can hold at most {best:.1f} N on the key at the bottom of its "
+                    f"stroke in any pressing posture (needs {needed:.0f} N; {at:.1f} N in the intact pressed "
+                    f"posture); trained: {depth}")
+        else:
+            where = (f"in the intact pressed posture ({at:.1f} N)" if at >= needed else
+                     f"not in the intact pressed posture ({at:.1f} N) but in another (MCP, PIP, DIP {posture} deg)")
+            text = (f"not found: the bound allows {best:.1f} N >= {needed:.0f} N {where}, and "
+                    f"{row['steps']} optimiser steps reached {depth}")
+        if sat:
+            text += f", with {sat_txt}"
     else:
         text = f"cannot press: {depth}" + (f" (needs {_mm(row['full_press_depth_m'])})" if has_key else "")
         if sat:
@@ -637,7 +656,8 @@ CSV_COLUMNS = (["variant", "surgery", "success", "key_depth_max_mm", "time_to_fu
                 "final_loss", "fingertip_rmse_mm"]
                + [f"peak_{t}_n" for t in C.TENDONS] + [f"max_{t}_n" for t in C.TENDONS]
                + [f"share_{t}" for t in C.TENDONS] + [f"mean_{t}_n" for t in C.TENDONS]
-               + ["share_window", "saturated", "steps", "wall_s", "batched", "verdict"])
+               + ["share_window", "saturated", "steps", "wall_s", "batched",
+                  "key_bound_n", "key_bound_best_n", "key_needed_n", "evidence", "verdict"])
 
 
 def _csv_row(r: dict) -> list:
@@ -648,7 +668,8 @@ def _csv_row(r: dict) -> list:
             + [num(r["peak_force_n"][t]) for t in C.TENDONS] + [num(r["max_force_n"][t]) for t in C.TENDONS]
             + [num(r["force_share"][t]) for t in C.TENDONS] + [num(r["mean_force_n"][t]) for t in C.TENDONS]
             + [r["mean_force_share_window"], " ".join(r["saturated"]), r["steps"], num(r["wall_s"]),
-               int(r["batched"]), r["verdict"]])
+               int(r["batched"]), num(r.get("key_bound_n")), num(r.get("key_bound_best_n")),
+               num(r.get("key_needed_n")), r.get("evidence") or "", r["verdict"]])
 
 
 def write_table(rows: list[dict], study: dict, out: pathlib.Path) -> None:
@@ -660,9 +681,11 @@ def write_table(rows: list[dict], study: dict, out: pathlib.Path) -> None:
     with atomic_path(out / "study.csv") as tmp:
         tmp.write_text(buf.getvalue())
 
+    bounds = any(r.get("evidence") is not None for r in rows)
     head = ("| variant | surgery | presses? | key depth (mm) | full at (s) | final loss | "
             + " | ".join(f"peak {t} (N)" for t in C.TENDONS) + " | "
-            + " | ".join(f"{t} share" for t in C.TENDONS) + " |")
+            + " | ".join(f"{t} share" for t in C.TENDONS) + " |"
+            + (" key bound (N) | best bound (N) | verdict |" if bounds else ""))
     lines = [f"# {study['name']}", ""]
     if study.get("description"):
         lines += [study["description"], ""]
@@ -672,7 +695,7 @@ def write_table(rows: list[dict], study: dict, out: pathlib.Path) -> None:
               f"Force share = each tendon's part of the summed tendon force while the key is pressed "
               f"(depth > 1 mm; over the whole run where it never is).  Wall time {study['wall_s']:.0f} s "
               f"({study['mode']}).", "",
-              head, "|" + "---|" * (6 + 2 * len(C.TENDONS))]
+              head, "|" + "---|" * (6 + 2 * len(C.TENDONS) + (3 if bounds else 0))]
     for r in rows:
         peaks = " | ".join("-" if r["peak_force_n"][t] is None else "cut" if r["max_force_n"][t] == 0 else
                            (f"**{r['peak_force_n'][t]:.1f}**" if t in r["saturated"] else f"{r['peak_force_n'][t]:.1f}")
@@ -681,9 +704,19 @@ def write_table(rows: list[dict], study: dict, out: pathlib.Path) -> None:
         shares = " | ".join(_pct(r["force_share"][t]) for t in C.TENDONS)
         full = "-" if r["time_to_full_press_s"] is None else f"{r['time_to_full_press_s']:.2f}"
         lines.append(f"| {r['name']} | {r['description']} | {'yes' if r['success'] else 'no'} | "
-                     f"{_mm(r['key_depth_max_m'])} | {full} | {r['final_loss']:.3g} | {peaks} | {shares} |")
+                     f"{_mm(r['key_depth_max_m'])} | {full} | {r['final_loss']:.3g} | {peaks} | {shares} |"
+                     + (f" {r['key_bound_n']:.1f} | {r['key_bound_best_n']:.1f} | {r['evidence']} |"
+                        if bounds and r.get("evidence") is not None else " - | - | - |" if bounds else ""))
     lines += ["", "Peak forces in **bold** are saturated (>= 97% of the tendon's maximum; `/20` marks a "
-              "lowered maximum).", "", "## Verdicts", ""]
+              "lowered maximum)."]
+    if bounds:
+        lines += ["", "Key bound = the largest key force the tendons can hold, statically, at the intact "
+                  "keystroke's pressed posture; best bound = the largest over every posture that presses the key "
+                  "to the bottom (`mjx_finger.key_bound`, a linear programme over the four tensions).  Verdict: "
+                  "presses (training reached the full press), cannot (best bound < the key's "
+                  f"{rows[0].get('key_needed_n') or 10:.0f} N at full stroke), not found (the bound allows it, "
+                  "training did not get there)."]
+    lines += ["", "## Verdicts", ""]
     lines += [f"* **{r['name']}**: {r['verdict']}" for r in rows]
     lines += ["", "![force shares](force_shares.png)", ""]
     with atomic_path(out / "study.md") as tmp:
@@ -805,6 +838,14 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
     dt_used = json.loads((pathlib.Path(configs[0].out) / "config.json").read_text())["dt_s"]
     rows = [summarise(v, m, max_forces_n(v["surgery"], dt_used, task), pathlib.Path(c.out))
             for v, m, c in zip(variants, metrics, configs)]
+    from mjx_finger.tasks import uses_piano_key
+
+    if uses_piano_key(task):  # the static bound: "cannot" only when no posture can hold the key down
+        from mjx_finger.key_bound import evidence_verdict, variant_bounds
+
+        for v, r in zip(variants, rows):
+            r.update(variant_bounds(v["surgery"], dt_s=dt_used))
+            r["evidence"] = evidence_verdict(r["success"], r["key_bound_best_n"], r["key_needed_n"])
     ref = next((r for r in rows if not r["surgery"]), None)
     for r in rows:
         r["verdict"] = verdict(r, ref)
