@@ -110,7 +110,8 @@ def _invalid_option(draw):
         return {"max_force_n": {"ED": nonpositive}}, r"max force of ED must be > 0 N"
     if kind == "range":
         lo = draw(st.floats(-40.0, 100.0))
-        return {"joint_range_deg": {"DIP": (lo, lo - draw(st.floats(0.0, 50.0)))}}, r"joint range of DIP must have lower < upper"
+        hi = lo - draw(st.floats(0.0, 50.0))
+        return {"joint_range_deg": {"DIP": (lo, hi)}}, r"joint range of DIP must have lower < upper"
     return {"damping_nms": {"PIPP": 0.1}}, r"unknown joint\(s\) in damping_nms \['PIPP'\]"
 
 
