@@ -34,6 +34,11 @@ import numpy as np
 from mjx_finger import constants as C
 
 
+FORCE_CAP_N = 1000.0
+"""The LP's cap on the key force (N): a posture locked against its joint stops (or a coupling)
+can bear any force; such a bound is reported as this cap (``KeyBound.capped``)."""
+
+
 class KeyBoundError(ValueError):
     """The model or posture does not allow the bound (no piano key, a bad posture)."""
 
@@ -61,11 +66,13 @@ class KeyBound:
     residual_nm: float
     """Largest |torque| left in the equilibrium by the solution (should be ~1e-12)."""
     friction_coefficient: float
+    cap_n: float = FORCE_CAP_N
+    """The LP's cap on the key force (N)."""
 
     @property
     def capped(self) -> bool:
         """The bound reached the LP's cap: the posture holds any key force."""
-        return self.feasible and self.force_n >= FORCE_CAP_N * (1 - 1e-12)
+        return self.feasible and self.force_n >= self.cap_n * (1 - 1e-12)
 
     @property
     def can_press(self) -> bool:
@@ -172,11 +179,6 @@ def equilibrium_terms(m: mujoco.MjModel, q_rad, limit_tol_rad: float = 1e-4) -> 
             "needed_n": float(m.jnt_stiffness[key.id] * -m.jnt_range[key.id][0])}
 
 
-FORCE_CAP_N = 1000.0
-"""The LP's cap on the key force (N): a posture locked against its joint stops (or a coupling)
-can bear any force; such a bound is reported as this cap (``KeyBound.capped``)."""
-
-
 def key_force_bound(m: mujoco.MjModel, q_rad, *, friction: float | None = None,
                     limit_tol_rad: float = 1e-4, cap_n: float = FORCE_CAP_N) -> KeyBound:
     """The largest downward key force at posture ``q_rad`` (the module docstring's LP).
@@ -212,14 +214,14 @@ def key_force_bound(m: mujoco.MjModel, q_rad, *, friction: float | None = None,
     q_rad = np.asarray(q_rad, dtype=float)
     if res.status == 2:  # infeasible: no tensions hold the posture, with any key force
         return KeyBound(0.0, terms["needed_n"], False, q_rad, np.zeros(4), 0.0, np.zeros(n_eq), np.zeros(3),
-                        float("nan"), mu)
+                        float("nan"), mu, float(cap_n))
     if res.status != 0:
         raise KeyBoundError(f"the linear programme failed: {res.message}")
     x = res.x
     residual = float(np.abs(a_eq @ x - b_eq).max())
     limit_torques = terms["limits"] @ x[6 + n_eq:] if n_lim else np.zeros(3)
     return KeyBound(float(x[4]), terms["needed_n"], True, q_rad, x[:4].copy(), float(x[5]),
-                    x[6:6 + n_eq].copy(), np.asarray(limit_torques, dtype=float), residual, mu)
+                    x[6:6 + n_eq].copy(), np.asarray(limit_torques, dtype=float), residual, mu, float(cap_n))
 
 
 def _ik(lengths, tip_xz_m, phi, elbow):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjx_finger import constants as C
-from mjx_finger.key_bound import (KeyBoundError, best_pressing_bound, key_force_bound, pressed_posture_rad,
+from mjx_finger.key_bound import (FORCE_CAP_N, KeyBoundError, best_pressing_bound, key_force_bound, pressed_posture_rad,
                                   pressing_postures)
 from mjx_finger.model import load_model
 
@@ -81,6 +81,10 @@ def test_a_coupled_variant_uses_the_coupling_force(posture):
     b = key_force_bound(coupled, posture)
     assert b.coupling_n.shape == (1,) and b.residual_nm < 1e-12
     assert b.force_n >= key_force_bound(_model(), posture).force_n - 1e-9  # a free constraint force can only add
+    # with a joint at its stop, the (inextensible) coupling and friction lock the finger: any force
+    # (measured: the LP's 1000 N cap, at MCP -9, PIP 112, DIP -5 deg for the study's coupling)
+    best = best_pressing_bound(coupled)
+    assert best.capped and best.force_n == pytest.approx(FORCE_CAP_N)
 
 
 def test_pressing_postures_reach_the_key_bottom():
