@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from mjx_finger import constants as C
-from mjx_finger.key_bound import (FORCE_CAP_N, KeyBoundError, best_pressing_bound, key_force_bound, pressed_posture_rad,
-                                  pressing_postures)
+from mjx_finger.key_bound import (FORCE_CAP_N, KeyBoundError, best_pressing_bound, key_force_bound,
+                                  pressed_posture_rad, pressing_postures)
 from mjx_finger.model import load_model
 
 DT_S = 0.002  # the keystroke's control step (the study's)
