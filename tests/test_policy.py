@@ -142,6 +142,30 @@ def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_pat
         assert (tmp_path / "t" / f).stat().st_size > 0
 
 
+def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
+    """The shipped policy (models/policy), zero-shot with C MuJoCo in the loop, no compilation:
+    on 16 of its held-out movements and on the thesis' sudden force change.  Measured when it
+    was shipped (docs/policy.md): median 0.78 mm over these 16 (1.16 mm over all 64), the step
+    task 4.74 mm; the bounds, 2 mm and 8 mm, fail an untrained policy (15-70 mm) and a clearly
+    worse one."""
+    from mjx_finger.movements import MovementDistribution, sample_movements
+    from mjx_finger.policy import load_policy
+    from mjx_finger.train.policy import track_rmse_m
+    from mjx_finger.train.track import SHIPPED_POLICY, Perturbation, reference_of
+    from mjx_finger.closed_loop import rollout_policy_c
+
+    policy, params, meta = load_policy(SHIPPED_POLICY)
+    m = Perturbation().model()
+    seed = meta["config"]["seed"] + 1_000_003  # the held-out stream
+    rmse = track_rmse_m(m, policy, params, sample_movements(m, 16, seed, MovementDistribution()))
+    assert float(np.median(rmse)) < 2e-3, np.sort(rmse)
+    target, qpos0 = reference_of("step", m)
+    ref = np.asarray(target.tip_xz_m)
+    tr = rollout_policy_c(m, policy, params, ref, qpos0=qpos0)
+    step_rmse = float(np.sqrt(np.mean(np.sum((np.asarray(tr.tip_xz_m) - ref) ** 2, axis=-1))))
+    assert step_rmse < 8e-3, step_rmse
+
+
 def test_track_bad_input_is_one_line_error(tmp_path, capsys):
     from mjx_finger.train.track import main
 
