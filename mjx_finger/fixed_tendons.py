@@ -62,7 +62,7 @@ def tendon_affine_fits(m: mujoco.MjModel) -> dict[str, tuple[np.ndarray, float, 
     grid pose, the offset ``c0 = L - J . q`` and the largest deviation of the Jacobian
     (m/rad) over the grid.  A tendon with ``worst <= ARM_TOLERANCE_M`` is affine in ``q``."""
     if m.nq != m.nv:
-        from mjx_finger.model import ModelError
+        from mjx_finger.spec_edit import ModelError
 
         raise ModelError(f"fixed_tendons=True needs hinge and slide joints only (nq == nv), got nq = {m.nq}, "
                          f"nv = {m.nv}; load the model with fixed_tendons=False")
@@ -135,7 +135,7 @@ def fix_affine_tendons(spec: mujoco.MjSpec, tol_m: float = ARM_TOLERANCE_M
     converted one on are rebuilt in their order); every number is carried over at full
     precision (MjSpec edits, no XML round trip).
     """
-    from mjx_finger.model import compile_spec
+    from mjx_finger.spec_edit import compile_spec
 
     m = compile_spec(spec.copy())
     fits = {name: fit for name, fit in tendon_affine_fits(m).items() if fit[2] <= tol_m}

@@ -15,15 +15,12 @@ from collections.abc import Mapping, Sequence
 import mujoco
 
 from mjx_finger import constants as C
+from mjx_finger.spec_edit import ModelError, _check_keys, _require, compile_spec, scale_moment_arm  # noqa: F401
 
 MODELS_DIR = pathlib.Path(str(importlib.resources.files("mjx_finger.models")))
 """The model files (package data ``mjx_finger.models``: the repo's ``models/`` folder,
 mapped into the package by ``pyproject.toml``): ``finger.xml``, the identified sets."""
 FINGER_XML = MODELS_DIR / "finger.xml"
-
-
-class ModelError(ValueError):
-    """A model file or a model option is unusable; the message says what to do."""
 
 
 def _parse_spec(path: pathlib.Path) -> mujoco.MjSpec:
@@ -39,51 +36,6 @@ def _parse_spec(path: pathlib.Path) -> mujoco.MjSpec:
     except ValueError as err:  # MuJoCo's XML/compile errors
         raise ModelError(f"cannot parse MJCF {path}: {err}. Fix the XML (or regenerate it with "
                          f"`python models/build_finger.py`).") from err
-
-
-def _require(spec: mujoco.MjSpec, kind: str, name: str):
-    element = getattr(spec, kind)(name)
-    if element is None:
-        raise ModelError(f"the model has no {kind} named {name!r}; this API needs the finger's "
-                         f"element names ({', '.join(C.TENDONS)}; {', '.join(C.JOINTS)}).")
-    return element
-
-
-def _check_keys(what: str, given: Mapping, allowed) -> None:
-    unknown = [k for k in given if k not in allowed]
-    if unknown:
-        raise ModelError(f"unknown {what} {unknown}; expected some of {list(allowed)}")
-
-
-def scale_moment_arm(spec: mujoco.MjSpec, tendon: str, joint: str, scale: float) -> None:
-    """Scale the pulley radius of ``tendon`` at ``joint`` (and its sites) by ``scale``.
-
-    The moment arm of a pulley-routed tendon is exactly the pulley radius, so this
-    scales the arm.  The ED at the DIP is routed by its T-strings, whose sites are
-    scaled about the DIP axis instead (an approximate scaling of that arm).
-    """
-    if not (scale > 0 and math.isfinite(scale)):
-        raise ModelError(f"moment-arm scale for {tendon}@{joint} must be a positive number, got {scale}")
-    if tendon == "ED" and joint == "DIP":
-        i = 1
-        while (site := spec.site(f"ED_T{i}_insertion")) is not None:
-            site.pos = [p * scale for p in site.pos]
-            i += 1
-        return
-    geom = spec.geom(f"{tendon}_{joint}_pulley")
-    if geom is None:
-        raise ModelError(f"tendon {tendon} does not cross joint {joint} over a pulley; "
-                         f"crossings: {[(t, j) for j in C.JOINTS for t in C.MOMENT_ARMS_M[j]]}")
-    geom.size = [geom.size[0] * scale, geom.size[1], geom.size[2]]
-    # The in/side sites live in the parent body around the joint axis, the out site
-    # in the child body (whose origin is the joint axis).
-    axis_x = {"MCP": 0.0, "PIP": C.LENGTHS_M[0], "DIP": C.LENGTHS_M[1]}[joint]
-    for part in ("in", "side"):
-        site = spec.site(f"{tendon}_{joint}_{part}")
-        x, y, z = site.pos
-        site.pos = [axis_x + (x - axis_x) * scale, y, z * scale]
-    site = spec.site(f"{tendon}_{joint}_out")
-    site.pos = [p * scale for p in site.pos]
 
 
 KEY_STROKE_M = 0.02
@@ -234,13 +186,6 @@ def load_spec(
 
         spec, _ = fix_affine_tendons(spec)
     return spec
-
-
-def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
-    try:
-        return spec.compile()
-    except ValueError as err:
-        raise ModelError(f"the model does not compile: {err}") from err
 
 
 def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjModel:

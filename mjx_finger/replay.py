@@ -23,7 +23,7 @@ other MJCF gets the thesis' zero-order hold with its zero-force first step.  A
 keyframe ``start`` (identified MJCF) sets the initial pose; otherwise straight.
 A model with a nonzero numeric ``sheath_mu`` (tendon-sheath friction, identified
 MJCF) gets each actuated tendon's ``frictionloss`` set at every step to
-``sheath_mu * max(gain * measured + offset, 0)`` (:func:`mjx_finger.sysid.sheath_hook_c`).
+``sheath_mu * max(gain * measured + offset, 0)`` (:func:`mjx_finger.tendon_drive.sheath_hook_c`).
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger import data as D
+from mjx_finger.tendon_drive import sheath_hook_c, substep_forces, timed_force_rows
 
 DEFAULT_N_SUB = 10
 
@@ -66,8 +67,6 @@ def drive(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None):
     """``(model at step dt/n_sub, forces [T, 4], qpos0, qvel0)`` to replay ``rec`` on ``m``.
 
     ``n_sub`` (MuJoCo steps per data row) defaults to :func:`model_n_sub`."""
-    from mjx_finger.sysid import substep_forces, timed_force_rows
-
     n_sub = model_n_sub(m) if n_sub is None else n_sub
     if n_sub < 1:
         raise ValueError(f"n_sub must be >= 1, got {n_sub}")
@@ -90,7 +89,6 @@ def replay(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None) -> dic
     path_sim_to_ref_rms_m (time-free, :func:`mjx_finger.data.path_errors`)}, "model": the model at the
     replay step}``."""
     from mjx_finger.sim import rollout_c
-    from mjx_finger.sysid import sheath_hook_c
 
     n_sub = model_n_sub(m) if n_sub is None else n_sub
     mm, f, qpos0, qvel0 = drive(m, rec, n_sub)
@@ -146,7 +144,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.replay") -> int:
 
     from mjx_finger.model import MODELS_DIR, ModelError, load_model
     from mjx_finger.sim import SimulationError
-    from mjx_finger.sysid import SysidError, load_identified_model
+    from mjx_finger.identified import SysidError, load_identified_model
 
     try:
         rec = D.load_recording(args.data)

@@ -50,7 +50,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger import constants as C
-from mjx_finger.model import ModelError, scale_moment_arm
+from mjx_finger.spec_edit import ModelError, scale_moment_arm
 
 CUT_MAX_FORCE_N = 1e-6
 """Upper control limit of a cut tendon's actuator (N): MuJoCo rejects a zero-width range;
@@ -281,7 +281,7 @@ def _cut_t_strings(spec: mujoco.MjSpec, i: int) -> None:
 
 def _tendon_lengths_at(spec: mujoco.MjSpec, q_deg) -> tuple[np.ndarray, np.ndarray, mujoco.MjModel]:
     """(lengths at ``q_deg``, lengths at qpos0, compiled copy) of the spec as it is now."""
-    from mjx_finger.model import compile_spec
+    from mjx_finger.spec_edit import compile_spec
 
     m = compile_spec(spec.copy())
     d = mujoco.MjData(m)
