@@ -35,9 +35,18 @@ class LMConfig:
     ipj_weight: float = 1.0
     """IPJ rows' weight: ``ipj_weight * (rms_deg * 1 mm/deg)^2`` in the objective, as the Adam fit's."""
     n_sub: int = 3
+    rec_norm: str = "equal"
+    """Recording weights: ``"equal"`` (the mean of the squared path errors, as the Adam fit) or
+    ``"thesis"`` (each recording's squared error divided by the thesis-parameter model's, times
+    ``REL_REF_M^2``: relative errors, so a recording the model cannot explain (0MCP, 72 mm) does not
+    drive the fit of the others)."""
     xtol: float = 1e-6
     gtol: float = 1e-10
 
+
+REC_NORMS = ("equal", "thesis")
+REL_REF_M = 0.01
+"""With ``rec_norm="thesis"``, a recording's error equal to the thesis model's counts like 10 mm."""
 
 TANGENT_WIDTH_SMALL = 12
 """Jacobians of free sets up to this size are taken with this many forward tangents (the set's
@@ -78,6 +87,12 @@ class Compiled:
         n_ipj = 0 if self.batch.ipj is None else len(self.batch.ipj)
         return np.concatenate([blk, blk, np.full(n_ipj, np.sqrt(ipj_weight))])
 
+    def thesis_path_rmse_m(self) -> np.ndarray:
+        """Per recording: the path error (m) of the thesis' values (in the box), MJX."""
+        if not hasattr(self, "_thesis_rmse"):
+            self._thesis_rmse = self.path_rmse_m(np.asarray(self.residual(jnp.asarray(F.thesis_in_box()))))
+        return self._thesis_rmse
+
     def path_rmse_m(self, r_unit: np.ndarray) -> np.ndarray:
         """Per recording (all of the batch, fitted or held out): the path error (m)."""
         return path_rmse_of(r_unit, self.batch, np.ones(self.n_rec))
@@ -115,6 +130,10 @@ def fit_lm(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig = LMConfig(), *, fit
     if unknown or not fit_on:
         raise F.SysidError(f"fit_on {fit_on}: choose some of {compiled.rec_names}")
     rec_weight = np.array([1.0 / len(fit_on) if n in fit_on else 0.0 for n in compiled.rec_names])
+    if cfg.rec_norm not in REC_NORMS:
+        raise F.SysidError(f"unknown rec_norm {cfg.rec_norm!r}; choose one of {REC_NORMS}")
+    if cfg.rec_norm == "thesis":
+        rec_weight = rec_weight * (REL_REF_M / compiled.thesis_path_rmse_m()) ** 2
     base = F.thesis_in_box() if start_full is None else np.asarray(start_full, dtype=np.float64)
     lo, hi = fs.box()
     x0 = np.clip(fs.pick(base), lo, hi)
@@ -147,7 +166,7 @@ def fit_lm(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig = LMConfig(), *, fit
     path = dict(zip(compiled.rec_names, compiled.path_rmse_m(r_unit).tolist()))
     return {"params": {k: np.asarray(v) for k, v in F.full_dict(full).items()}, "full": full, "x": x,
             "labels": fs.labels(), "free_set": fs.name, "path_rmse_m": path, "fit_on": fit_on,
-            "reg_weight": cfg.reg_weight, "ipj_weight": cfg.ipj_weight,
+            "reg_weight": cfg.reg_weight, "ipj_weight": cfg.ipj_weight, "rec_norm": cfg.rec_norm,
             "ipj_rms_deg": float(np.sqrt(np.mean(r_unit[2 * compiled.n_rec * compiled.n_rows_block:] ** 2)) * 1e3
                                  * np.sqrt(len(compiled.batch.ipj))) if compiled.batch.ipj is not None else None, "objective": float(r @ r), "residual": r, "jacobian": j,
             "n_data_residuals": n_data, "wall_s": time.time() - t0, "iterations": len(trace),

@@ -1,6 +1,6 @@
 """Model selection by prediction: leave-one-recording-out cross-validation of free sets and ridge strengths.
 
-For each candidate (free set x ridge strength x IPJ weight) and each recording: fit the
+For each candidate (free set x ridge strength x recording weighting) and each recording: fit the
 candidate with LM on the other recordings (+ the IPJ curve), score the held-out recording's
 time-free path error (MJX, the same rollout the C replay reproduces).  The candidate with the
 smallest worst-case held-out error (ties and the ranking's second column: the mean) is
@@ -25,13 +25,13 @@ from mjx_finger.sysid.lm import Compiled, LMConfig, compile_recordings, fit_lm
 from mjx_finger.sysid.uncertainty import intervals
 
 DEFAULT_REG_WEIGHTS = (1e-4, 1e-3, 1e-2)
-DEFAULT_IPJ_WEIGHTS = (1.0, 0.1)
+DEFAULT_REC_NORMS = ("equal", "thesis")
 THESIS_LINEAR_IPJ_DEG = 17.47
 """The thesis' linear coupling on the IPJ experiment (``bench/results/identification.json``)."""
 
 
-def candidates(sets, reg_weights, ipj_weights):
-    return [(s, r, w) for s, r, w in itertools.product(sets, reg_weights, ipj_weights)]
+def candidates(sets, reg_weights, rec_norms):
+    return [(s, r, w) for s, r, w in itertools.product(sets, reg_weights, rec_norms)]
 
 
 def cross_validate(compiled: Compiled, grid, cfg: LMConfig, log=print) -> list[dict]:
@@ -39,10 +39,11 @@ def cross_validate(compiled: Compiled, grid, cfg: LMConfig, log=print) -> list[d
     IPJ and wall time."""
     names = compiled.rec_names
     out = []
-    for set_name, reg, ipj_w in grid:
+    for set_name, reg, rec_norm in grid:
         fs = F.CANDIDATES[set_name]
-        c = LMConfig(**{**cfg.__dict__, "reg_weight": reg, "ipj_weight": ipj_w})
-        entry = {"free_set": set_name, "n_free": fs.size, "reg_weight": reg, "ipj_weight": ipj_w,
+        c = LMConfig(**{**cfg.__dict__, "reg_weight": reg, "rec_norm": rec_norm})
+        entry = {"free_set": set_name, "n_free": fs.size, "reg_weight": reg, "rec_norm": rec_norm,
+                 "ipj_weight": cfg.ipj_weight,
                  "held_out_m": {}, "fitted_m": {}, "ipj_rms_deg": {}, "wall_s": 0.0}
         for held in names:
             res = fit_lm(compiled, fs, c, fit_on=[n for n in names if n != held], log=lambda *_: None)
@@ -53,7 +54,7 @@ def cross_validate(compiled: Compiled, grid, cfg: LMConfig, log=print) -> list[d
         ho = list(entry["held_out_m"].values())
         entry["worst_held_out_m"], entry["mean_held_out_m"] = float(max(ho)), float(np.mean(ho))
         entry["max_ipj_rms_deg"] = float(max(entry["ipj_rms_deg"].values()))
-        log(f"  {set_name:18s} reg {reg:g} ipj {ipj_w:g}: held out "
+        log(f"  {set_name:18s} reg {reg:g} {rec_norm:6s}: held out "
             + ", ".join(f"{n} {v * 1e3:.1f}" for n, v in entry["held_out_m"].items())
             + f" mm (worst {entry['worst_held_out_m'] * 1e3:.1f}, mean {entry['mean_held_out_m'] * 1e3:.1f}); "
               f"IPJ <= {entry['max_ipj_rms_deg']:.1f} deg; {entry['wall_s']:.0f} s")
@@ -85,7 +86,10 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
     ap.add_argument("--out", required=True, help="output folder (cv.json, selected/)")
     ap.add_argument("--sets", default=",".join(F.CANDIDATES), help=f"free sets to compare ({','.join(F.CANDIDATES)})")
     ap.add_argument("--reg", default=",".join(map(str, DEFAULT_REG_WEIGHTS)), help="ridge strengths (m^2 per width^2)")
-    ap.add_argument("--ipj-weights", default=",".join(map(str, DEFAULT_IPJ_WEIGHTS)))
+    ap.add_argument("--rec-norms", default=",".join(DEFAULT_REC_NORMS),
+                    help="recording weightings: equal (mean squared path error) and/or thesis (relative to the "
+                         "thesis-parameter model's error)")
+    ap.add_argument("--ipj-weight", type=float, default=LMConfig.ipj_weight)
     ap.add_argument("--iters", type=int, default=6, help="LM iterations per fit")
     ap.add_argument("--refit-iters", type=int, default=12, help="LM iterations of the selected set's refit on all")
     ap.add_argument("--criterion", choices=("worst", "mean"), default="worst")
@@ -103,9 +107,11 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
         ap.error(f"--sets {unknown}: choose from {','.join(F.CANDIDATES)}")
     try:
         regs = [float(x) for x in args.reg.split(",") if x]
-        ipjs = [float(x) for x in args.ipj_weights.split(",") if x]
     except ValueError as err:
-        ap.error(f"--reg/--ipj-weights take comma-separated numbers ({err})")
+        ap.error(f"--reg takes comma-separated numbers ({err})")
+    norms = [x for x in args.rec_norms.split(",") if x]
+    if not norms or any(x not in DEFAULT_REC_NORMS for x in norms):
+        ap.error(f"--rec-norms {norms}: choose from {','.join(DEFAULT_REC_NORMS)}")
     if args.iters < 1 or args.refit_iters < 1:
         ap.error("--iters and --refit-iters must be >= 1")
     if args.cache_dir:
@@ -120,24 +126,40 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
         return 2
     out = pathlib.Path(args.out)
     t0 = time.time()
-    cfg = LMConfig(max_iter=args.iters)
+    cfg = LMConfig(max_iter=args.iters, ipj_weight=args.ipj_weight)
     compiled = compile_recordings(Problem(), recs, ipj, cfg)
     compiled.residual(F.thesis_in_box())
     t_compile = time.time() - t0
-    print(f"cross-validation: {len(sets)} sets x {len(regs)} ridge x {len(ipjs)} IPJ weights x {len(recs)} folds")
-    entries = cross_validate(compiled, candidates(sets, regs, ipjs), cfg)
+    print(f"cross-validation: {len(sets)} sets x {len(regs)} ridge x {len(norms)} recording weightings x {len(recs)} folds")
+    entries = cross_validate(compiled, candidates(sets, regs, norms), cfg)
     t_cv = time.time() - t0
     best = select(entries, criterion=args.criterion, ipj_max_deg=args.ipj_max_deg)
-    print(f"selected: {best['free_set']} reg {best['reg_weight']:g} ipj {best['ipj_weight']:g} "
+    print(f"selected: {best['free_set']} reg {best['reg_weight']:g} {best['rec_norm']} "
           f"(worst held-out {best['worst_held_out_m'] * 1e3:.1f} mm)")
     fs = F.CANDIDATES[best["free_set"]]
-    rcfg = LMConfig(max_iter=args.refit_iters, reg_weight=best["reg_weight"], ipj_weight=best["ipj_weight"])
+    folds = {}
+    for held in recs:  # the selected candidate's fold fits again, their parameters written (the held-out scores'
+        # evidence: a C replay of loo_<held>/identified_params.json on <held> gives held_out_m[held])
+        fcfg = LMConfig(max_iter=args.iters, reg_weight=best["reg_weight"], ipj_weight=best["ipj_weight"],
+                        rec_norm=best["rec_norm"])
+        fres = fit_lm(compiled, fs, fcfg, fit_on=[n for n in recs if n != held], log=lambda *_: None)
+        fpath = out / f"loo_{held}" / "identified_params.json"
+        write_identified(fres["params"], fpath, meta={
+            "fit_on": fres["fit_on"], "held_out": held, "free_set": fs.name, "reg_weight": best["reg_weight"],
+            "ipj_weight": best["ipj_weight"], "rec_norm": best["rec_norm"], "lm_iterations": args.iters,
+            "metric": "path",
+            "held_out_path_rmse_m_mjx": fres["path_rmse_m"][held]}, n_sub=cfg.n_sub)
+        c_ho = score(load_identified_model(fpath), [recs[held]])[held]["path_rmse_m"]
+        folds[held] = {"params_file": str(fpath), "held_out_m_mjx": fres["path_rmse_m"][held], "held_out_m_c": c_ho}
+        print(f"  fold {held}: held out {fres['path_rmse_m'][held] * 1e3:.2f} mm (MJX), {c_ho * 1e3:.2f} mm (C replay)")
+    rcfg = LMConfig(max_iter=args.refit_iters, reg_weight=best["reg_weight"], ipj_weight=best["ipj_weight"],
+                    rec_norm=best["rec_norm"])
     res = fit_lm(compiled, fs, rcfg)
     unc = intervals(res["x"], res["jacobian"], res["residual"], res["n_data_residuals"], res["labels"], fs.widths())
     sub = out / "selected"
     meta = {"fit_on": list(recs), "solver": "mujoco.minimize.least_squares (LM, box bounds), MJX jacfwd",
             "metric": "path", "free_set": fs.name, "free": res["labels"], "reg_weight": best["reg_weight"],
-            "ipj_weight": best["ipj_weight"], "lm_iterations": res["iterations"], "wall_s": res["wall_s"],
+            "ipj_weight": best["ipj_weight"], "rec_norm": best["rec_norm"], "lm_iterations": res["iterations"], "wall_s": res["wall_s"],
             "start": "thesis values (in the box)", "held_out_m": best["held_out_m"], "n_sub": cfg.n_sub,
             "selection": f"leave-one-recording-out, {args.criterion} held-out path error, IPJ < {args.ipj_max_deg} deg"}
     write_identified(res["params"], sub / "identified_params.json", sub / "finger_identified.xml", meta=meta,
@@ -145,12 +167,12 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
     m = load_identified_model(sub / "identified_params.json")
     replay_c = score(m, recs)
     ipj_c = ipj_score(m, ipj, compiled.batch.n_steps)
-    summary = {"candidates": entries, "selected": best, "refit": {
+    summary = {"candidates": entries, "selected": best, "folds": folds, "refit": {
         "path_rmse_m_mjx": res["path_rmse_m"], "replay_c_path_rmse_m": {n: s["path_rmse_m"] for n, s in replay_c.items()},
         "ipj_rms_deg_mjx": res["ipj_rms_deg"], "ipj_rms_deg_c": ipj_c, "wall_s": res["wall_s"],
         "params": {k: v.tolist() for k, v in res["params"].items()}, "uncertainty": unc},
         "wall_s": {"compile": t_compile, "cross_validation": t_cv - t_compile, "total": time.time() - t0},
-        "config": {"sets": sets, "reg": regs, "ipj_weights": ipjs, "iters": args.iters,
+        "config": {"sets": sets, "reg": regs, "rec_norms": norms, "ipj_weight": args.ipj_weight, "iters": args.iters,
                    "refit_iters": args.refit_iters, "criterion": args.criterion, "ipj_max_deg": args.ipj_max_deg}}
     print("refit on all (C replay): " + ", ".join(f"{n} {v * 1e3:.1f} mm" for n, v in
                                                   summary["refit"]["replay_c_path_rmse_m"].items())
