@@ -10,8 +10,10 @@ time); ``--json`` prints an object with ``rmse_m``, ``mean_error_m``,
 (simulated vs measured fingertip), ``video.mp4`` (the finger with the measured
 path as a ghost trace), ``trajectory.npz`` and ``replay.json``.  Without
 ``--model``/``--params`` the identified model the repo ships
-(``models/finger_identified.xml``) is used; ``--model models/finger.xml`` is the
-MJCF with the thesis' parameters.
+(``models/finger_identified_path.xml``: the set chosen by leave-one-recording-out
+cross-validation, ``docs/identification.md``) is used; ``--model models/finger.xml`` is
+the MJCF with the thesis' parameters, ``--model models/finger_identified.xml`` round 1's
+index-metric fit.
 
 Alignment (:func:`drive`): the thesis' index alignment (``dt = 5 s / (N + 1)``,
 rest state at ``t = 0``, data row ``j`` at ``(j + 1) dt``), simulated with
@@ -41,6 +43,8 @@ from mjx_finger import data as D
 from mjx_finger.tendon_drive import sheath_hook_c, substep_forces, timed_force_rows
 
 DEFAULT_N_SUB = 10
+DEFAULT_MODEL = "finger_identified_path.xml"
+"""The model (in ``models/``) the replay uses without ``--model``/``--params``: the cross-validated set."""
 
 
 def _numeric(m: mujoco.MjModel, name: str, default: float) -> float:
@@ -153,7 +157,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.replay") -> int:
         elif args.model:
             m, label = load_model(args.model), f"model {args.model}"
         else:
-            default = MODELS_DIR / "finger_identified.xml"
+            default = MODELS_DIR / DEFAULT_MODEL
             m, label = load_model(default), f"model {default.relative_to(MODELS_DIR.parent)} (identified)"
         n_sub = model_n_sub(m) if args.n_sub is None else args.n_sub
         res = replay(m, rec, n_sub)

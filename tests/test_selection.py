@@ -39,7 +39,11 @@ def test_free_sets_map_inside_the_box():
     assert np.all(base >= lo) and np.all(base <= hi) and F.N_FULL == 42
     for fs in F.CANDIDATES.values():
         x = fs.pick(base)
-        np.testing.assert_allclose(fs.expand(x, base), base)  # thesis values of a tied group are equal
+        back = fs.expand(x, base)
+        if fs.name == "a_shared_joint":  # one damping for three joints: the thesis' 0.1, 0.1, 0.05 -> their mean
+            np.testing.assert_allclose(back[:3], np.mean(base[:3]))
+            back[:3] = base[:3]
+        np.testing.assert_allclose(back, base)  # otherwise the tied thesis values are equal (arm scales: 1)
         flo, fhi = fs.box()
         full = fs.expand(fhi, base)
         assert np.all(full <= hi + 1e-15) and np.all(full >= lo - 1e-15)

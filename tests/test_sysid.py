@@ -89,21 +89,30 @@ def test_shipped_identified_beats_thesis_parameters():
 
 
 @needs_data
-def test_shipped_path_fit_draws_every_shape_within_a_centimetre():
-    """The set fitted on the time-free metric (``--metric path``): inside its bounds, its MJCF
-    and its JSON replay alike, and on each recording its shape beats the thesis' parameters."""
+def test_shipped_path_set_is_the_cross_validated_selection():
+    """The shipped path set (models/identified_params_path.json, the replay's default MJCF) is the
+    set chosen by leave-one-recording-out cross-validation (python -m mjx_finger.sysid.selection):
+    inside its bounds, its parameters outside the free set at the thesis' values, its MJCF and JSON
+    replay alike, and its fitted path errors the measured ones (C replay, deterministic: 16.56 /
+    15.30 / 65.28 mm; the bounds sit 10 % above, so a worse model or replay fails)."""
     from mjx_finger.model import load_model
-    from mjx_finger.replay import replay
+    from mjx_finger.replay import DEFAULT_MODEL, replay
+    from mjx_finger.sysid import freeset as F
 
+    assert PATH_XML.name == DEFAULT_MODEL
     obj = json.loads(PATH_PARAMS.read_text())
-    S.check_params(obj["params"])
-    assert obj["meta"]["metric"] == "path"
-    thesis, m_json, m_xml = load_model(), S.load_identified_model(PATH_PARAMS), load_model(PATH_XML)
+    p = S.check_params(obj["params"])
+    meta = obj["meta"]
+    assert meta["metric"] == "path" and meta["free_set"] in F.CANDIDATES
+    fs = F.CANDIDATES[meta["free_set"]]
+    frozen = fs.matrix().sum(axis=1) == 0
+    np.testing.assert_allclose(F.full_vector(p)[frozen], F.thesis_in_box()[frozen], rtol=1e-12)
+    bound_m = {"grasp": 0.0183, "0PIP": 0.0169, "0MCP": 0.0719}
+    m_json, m_xml = S.load_identified_model(PATH_PARAMS), load_model(PATH_XML)
     for name, rec in D.load_recordings(PHYS).items():
-        e = replay(m_json, rec)["errors"]
-        assert e["path_rmse_m"] == pytest.approx(replay(m_xml, rec)["errors"]["path_rmse_m"], abs=1e-6)
-        e_thesis = replay(thesis, rec)["errors"]["path_rmse_m"]
-        assert e["path_rmse_m"] < 0.01 and e["path_rmse_m"] < 0.7 * e_thesis, (name, e, e_thesis)
+        e = replay(m_json, rec)["errors"]["path_rmse_m"]
+        assert e == pytest.approx(replay(m_xml, rec)["errors"]["path_rmse_m"], abs=1e-6)
+        assert e < bound_m[name], (name, e)
 
 
 def test_unknown_fit_metric_is_refused():
@@ -125,10 +134,10 @@ def test_replay_cli_json(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert out["recording"] == "0PIP" and out["rows"] == 159
     assert 0 < out["rmse_m"] < out["mean_error_m"] * 2 and out["mean_error_m"] > 0
-    # the time-free path error of the default, index-fitted set on 0PIP: measured 0.01465 m (C MuJoCo,
-    # deterministic). A fit quality, not rounding: the bound sits ~10 % above it (was 0.05 m), so a
-    # worse model or replay fails; a refit that improves it needs only the comment updated
-    assert 0.005 < out["path_rmse_m"] < 0.016
+    # the time-free path error of the default (the cross-validated path set) on 0PIP: measured
+    # 0.01530 m (C MuJoCo, deterministic; round 1's default index-fitted set: 0.01465). A fit quality,
+    # not rounding: the bound sits ~10 % above it, so a worse model or replay fails
+    assert 0.005 < out["path_rmse_m"] < 0.0168
     assert (tmp_path / "tip_path.png").stat().st_size > 1000
     assert json.loads((tmp_path / "replay.json").read_text())["rmse_m"] == out["rmse_m"]
     # the thesis' MJCF, text output
