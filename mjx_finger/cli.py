@@ -16,6 +16,7 @@ COMMANDS = {
     "keystroke-analysis": ("mjx_finger.train.keystroke_analysis", "which tendons take up the piano key's load"),
     "replay": ("mjx_finger.replay", "replay the real finger's measured forces and score the path"),
     "sysid": ("mjx_finger.sysid", "identify the model's parameters from real-finger recordings"),
+    "sysid-select": ("mjx_finger.sysid.selection", "choose the identified parameter set by leave-one-out prediction"),
     "render": ("mjx_finger.render", "render a saved trajectory to mp4/gif"),
 }
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import ast
 import pathlib
-import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
