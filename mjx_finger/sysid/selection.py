@@ -124,6 +124,8 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
     except D.DataError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    if args.ship and not pathlib.Path(args.beat).is_file():
+        ap.error(f"--beat {args.beat}: not a file (with --ship, the table whose held-out errors to beat)")
     out = pathlib.Path(args.out)
     t0 = time.time()
     cfg = LMConfig(max_iter=args.iters, ipj_weight=args.ipj_weight)
@@ -183,8 +185,15 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
 
         from mjx_finger.model import MODELS_DIR
 
-        ref = json.loads(pathlib.Path(args.beat).read_text())["trajectories"]
-        current = {n: ref[n]["leave_one_out_path_metric"]["path_rmse_m"] for n in recs}
+        try:
+            ref = json.loads(pathlib.Path(args.beat).read_text())["trajectories"]
+            current = {n: ref[n]["leave_one_out_path_metric"]["path_rmse_m"] for n in recs}
+        except (OSError, json.JSONDecodeError, KeyError, TypeError) as err:
+            print(f"error: --beat {args.beat}: cannot read the current leave-one-out path errors ({err!r}); "
+                  "pass the identification.json of `python bench/identify_real_finger.py`, which has "
+                  "trajectories.<name>.leave_one_out_path_metric.path_rmse_m; nothing shipped", file=sys.stderr)
+            write_json(out / "cv.json", summary)
+            return 2
         ship = all(best["held_out_m"][n] < current[n] for n in recs)
         summary["ship"] = {"current_leave_one_out_m": current, "shipped": ship}
         if ship:
