@@ -74,3 +74,19 @@ def test_recorded_held_out_score_is_the_replay_of_the_fold_params():
     assert e == pytest.approx(fold["held_out_m_mjx"], abs=1e-5)
     assert sel["selected"]["held_out_m"]["0PIP"] == pytest.approx(fold["held_out_m_mjx"], abs=1e-12)
     S.check_params(sel["refit"]["params"])
+
+
+def test_selection_rule_worst_case_among_ipj_feasible():
+    from mjx_finger.sysid.selection import select
+
+    def e(name, held, ipj):
+        return {"free_set": name, "held_out_m": dict(zip("abc", held)), "worst_held_out_m": max(held),
+                "mean_held_out_m": sum(held) / 3, "max_ipj_rms_deg": ipj}
+
+    entries = [e("low_mean", (0.01, 0.01, 0.07), 10.0), e("low_worst", (0.02, 0.02, 0.06), 16.0),
+               e("ipj_bad", (0.01, 0.01, 0.02), 30.0)]
+    assert select(entries)["free_set"] == "low_worst"  # ipj_bad is best but breaks the IPJ bound (17.47 deg)
+    assert select(entries, criterion="mean")["free_set"] == "low_mean"
+    assert select(entries, ipj_max_deg=100.0)["free_set"] == "ipj_bad"
+    with pytest.raises(S.SysidError, match="unknown criterion"):
+        select(entries, criterion="median")
