@@ -10,8 +10,10 @@ time); ``--json`` prints an object with ``rmse_m``, ``mean_error_m``,
 (simulated vs measured fingertip), ``video.mp4`` (the finger with the measured
 path as a ghost trace), ``trajectory.npz`` and ``replay.json``.  Without
 ``--model``/``--params`` the identified model the repo ships
-(``models/finger_identified.xml``) is used; ``--model models/finger.xml`` is the
-MJCF with the thesis' parameters.
+(``models/finger_identified_path.xml``: the set chosen by leave-one-recording-out
+cross-validation, ``docs/identification.md``) is used; ``--model models/finger.xml`` is
+the MJCF with the thesis' parameters, ``--model models/finger_identified.xml`` round 1's
+index-metric fit.
 
 Alignment (:func:`drive`): the thesis' index alignment (``dt = 5 s / (N + 1)``,
 rest state at ``t = 0``, data row ``j`` at ``(j + 1) dt``), simulated with
@@ -23,7 +25,7 @@ other MJCF gets the thesis' zero-order hold with its zero-force first step.  A
 keyframe ``start`` (identified MJCF) sets the initial pose; otherwise straight.
 A model with a nonzero numeric ``sheath_mu`` (tendon-sheath friction, identified
 MJCF) gets each actuated tendon's ``frictionloss`` set at every step to
-``sheath_mu * max(gain * measured + offset, 0)`` (:func:`mjx_finger.sysid.sheath_hook_c`).
+``sheath_mu * max(gain * measured + offset, 0)`` (:func:`mjx_finger.tendon_drive.sheath_hook_c`).
 """
 
 from __future__ import annotations
@@ -38,8 +40,11 @@ import mujoco
 import numpy as np
 
 from mjx_finger import data as D
+from mjx_finger.tendon_drive import sheath_hook_c, substep_forces, timed_force_rows
 
 DEFAULT_N_SUB = 10
+DEFAULT_MODEL = "finger_identified_path.xml"
+"""The model (in ``models/``) the replay uses without ``--model``/``--params``: the cross-validated set."""
 
 
 def _numeric(m: mujoco.MjModel, name: str, default: float) -> float:
@@ -66,8 +71,6 @@ def drive(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None):
     """``(model at step dt/n_sub, forces [T, 4], qpos0, qvel0)`` to replay ``rec`` on ``m``.
 
     ``n_sub`` (MuJoCo steps per data row) defaults to :func:`model_n_sub`."""
-    from mjx_finger.sysid import substep_forces, timed_force_rows
-
     n_sub = model_n_sub(m) if n_sub is None else n_sub
     if n_sub < 1:
         raise ValueError(f"n_sub must be >= 1, got {n_sub}")
@@ -90,7 +93,6 @@ def replay(m: mujoco.MjModel, rec: D.Recording, n_sub: int | None = None) -> dic
     path_sim_to_ref_rms_m (time-free, :func:`mjx_finger.data.path_errors`)}, "model": the model at the
     replay step}``."""
     from mjx_finger.sim import rollout_c
-    from mjx_finger.sysid import sheath_hook_c
 
     n_sub = model_n_sub(m) if n_sub is None else n_sub
     mm, f, qpos0, qvel0 = drive(m, rec, n_sub)
@@ -146,7 +148,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.replay") -> int:
 
     from mjx_finger.model import MODELS_DIR, ModelError, load_model
     from mjx_finger.sim import SimulationError
-    from mjx_finger.sysid import SysidError, load_identified_model
+    from mjx_finger.identified import SysidError, load_identified_model
 
     try:
         rec = D.load_recording(args.data)
@@ -155,7 +157,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.replay") -> int:
         elif args.model:
             m, label = load_model(args.model), f"model {args.model}"
         else:
-            default = MODELS_DIR / "finger_identified.xml"
+            default = MODELS_DIR / DEFAULT_MODEL
             m, label = load_model(default), f"model {default.relative_to(MODELS_DIR.parent)} (identified)"
         n_sub = model_n_sub(m) if args.n_sub is None else args.n_sub
         res = replay(m, rec, n_sub)
