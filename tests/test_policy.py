@@ -126,7 +126,7 @@ def test_policy_files_round_trip_and_bad_folders_are_clear_errors(small_policy, 
 def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_path):
     """``track --policy DIR`` on the grasp with C MuJoCo in the loop (no compilation).  The
     policy here is untrained: this checks the command, the metrics and the files, not the
-    tracking quality (no trained policy is shipped yet: docs/policy.md)."""
+    tracking quality (the shipped policy has its own test below)."""
     from mjx_finger.policy import save_policy
     from mjx_finger.train.track import main
 

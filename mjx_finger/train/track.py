@@ -158,7 +158,7 @@ def track(reference: str, out, policy_dir=None, fine_tune_steps: int = 0, pertur
     m = perturbation.model()
     target, qpos0 = reference_of(reference, m)  # the reference first: its error is the likelier one
     if policy_dir is None and not (pathlib.Path(SHIPPED_POLICY) / "policy.json").is_file():
-        raise TrackError("no trained policy ships with this version (docs/policy.md): train one with "
+        raise TrackError("the shipped policy is missing (models/policy; docs/policy.md): reinstall, or train one with "
                          "python -m train policy --out runs/policy, then pass --policy runs/policy/policy")
     try:
         policy, params, meta = load_policy(policy_dir or SHIPPED_POLICY)
