@@ -6,7 +6,7 @@ fine-tuned, and robustness against the open-loop spline (docs/policy.md).
 
 * held-out: the movements of the policy's own held-out seed (its ``policy.json`` meta),
   tracked from their start states: median, 90th percentile, worst fingertip RMSE;
-* thesis tasks (grasp, sine, circle, step) zero-shot, then after ``--fine-tune`` Adam
+* thesis tasks (grasp, sine, circle_1s, step) zero-shot, then after ``--fine-tune`` Adam
   steps on each (``python -m train track --fine-tune``);
 * robustness: on each task, the finger with joint damping and phalanx masses 20 % up, and
   20 % down, and a 5 ms push mid-movement (every joint, ``--push-nm`` N m): the policy's
@@ -27,7 +27,7 @@ import numpy as np
 
 import mjx_finger  # noqa: F401
 
-TASKS = ("grasp", "sine", "circle", "step")
+TASKS = ("grasp", "sine", "circle_1s", "step")
 PERTURBATIONS = {
     "nominal": {},
     "damping, masses +20 %": {"damping_scale": 1.2, "mass_scale": 1.2},

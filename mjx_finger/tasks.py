@@ -266,7 +266,15 @@ def load_custom_target(path, dt_s: float = 0.001) -> Target:
     return Target(time_s=grid, tip_xz_m=joints[:, 3], q_rad=q, qdot_rad_s=qdot, joints_xz_m=joints)
 
 
-TASKS = ("grasp", "sine", "circle", "circle_thesis", "step", "keystroke", "custom")
+TASKS = ("grasp", "sine", "circle", "circle_1s", "circle_thesis", "step", "keystroke", "custom")
+
+CIRCLE_DURATION_S = 1.5
+"""The default circle's duration (s).  The thesis' 1 s circle cannot be followed with 40 N
+tendons: ``scripts/circle_feasibility.py``'s optimistic point-by-point bound (gravity and
+joint damping only, the best posture and speed at each point) needs 41.3 N somewhere for a
+1 s turn, and the shortest turn it allows under a 40 N cap is 1.05 s; under a 35 N cap
+(5 N, 12.5 % of the tendons' range, left for inertia and for the bound's optimism) it is
+1.33 s.  1.5 s is above that with margin.  ``circle_1s`` keeps the 1 s circle."""
 
 
 DEFAULT_DT_S = {"keystroke": 0.002}
@@ -304,8 +312,9 @@ def keystroke_task(dt_s: float, model) -> Task:
 
 
 def make_task(name: str, dt_s: float = 0.001, reference=None, model=None) -> Task:
-    """Build a task by name: ``grasp``, ``sine``, ``circle`` (our timing and start),
-    ``circle_thesis`` (the thesis' timing, uniform in x), ``step``, ``keystroke`` or
+    """Build a task by name: ``grasp``, ``sine``, ``circle`` (the thesis' circle over
+    :data:`CIRCLE_DURATION_S`, our timing and start), ``circle_1s`` (the same over the thesis'
+    1 s), ``circle_thesis`` (1 s, the thesis' timing, uniform in x), ``step``, ``keystroke`` or
     ``custom`` (needs ``reference``).  ``keystroke`` needs ``model`` (with or without the key)."""
     if name == "grasp":
         return _forced_task(name, grasp_forces, 1.0, dt_s, model, "full grasp: FP = 10 N, 1 s")
@@ -314,12 +323,13 @@ def make_task(name: str, dt_s: float = 0.001, reference=None, model=None) -> Tas
                             "sine: IO |2 sin 2.5t|, FP |15 sin 3t|, ED |25 sin 1.75t|, 1.8 s")
     if name == "step":
         return _forced_task(name, step_forces, 1.5, dt_s, model, "sudden force change, 1.5 s")
-    if name in ("circle", "circle_thesis"):
+    if name in ("circle", "circle_1s", "circle_thesis"):
         from mjx_finger.inverse import low_force_initial_forces
 
         timing = "thesis" if name == "circle_thesis" else "levelled"
-        return Task(name, circle_target(1.0, dt_s, timing=timing), dt_s, "tip",
-                    f"fingertip circle r = 3 cm, 1 s, {timing} timing",
+        duration_s = CIRCLE_DURATION_S if name == "circle" else 1.0
+        return Task(name, circle_target(duration_s, dt_s, timing=timing), dt_s, "tip",
+                    f"fingertip circle r = 3 cm, {duration_s:g} s, {timing} timing",
                     initial_forces=low_force_initial_forces if timing != "thesis" else None)
     if name == "keystroke":
         if model is None:

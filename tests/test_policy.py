@@ -189,4 +189,4 @@ def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_pat
     for f in ("metrics.json", "loss.png", "heldout_rmse.png", "checkpoint.npz", "checkpoint.json",
               "policy/policy.json", "policy/policy_params.npz"):
         assert (tmp_path / "full" / f).stat().st_size > 0, f
-    assert set(full["thesis_tasks_rmse_mm"]) == {"grasp", "sine", "circle", "step"}
+    assert set(full["thesis_tasks_rmse_mm"]) == {"grasp", "sine", "circle_1s", "step"}

@@ -88,7 +88,7 @@ def test_loss_needing_angles_on_a_tip_only_task():
 
 # --- tasks -------------------------------------------------------------------------
 def test_thesis_tasks_have_the_documented_shapes():
-    for name, duration in (("grasp", 1.0), ("sine", 1.8), ("step", 1.5), ("circle", 1.0)):
+    for name, duration in (("grasp", 1.0), ("sine", 1.8), ("step", 1.5), ("circle", 1.5), ("circle_1s", 1.0)):
         task = make_task(name)
         assert task.n_steps == round(duration / 0.001) + 1
         np.testing.assert_allclose(task.target.tip_xz_m[0], [C.FINGER_LENGTH_M, 0.0], atol=1e-12)

@@ -17,8 +17,9 @@ def parse_args(argv=None, prog: str = "python -m train"):
     ap.add_argument("--out", required=True, help="run folder (results, checkpoint)")
     ap.add_argument("--reference", help="reference file for task 'custom' (CSV/NPZ: time,x,z or time,mcp,pip,dip)")
     ap.add_argument("--loss", help="loss spec, e.g. tip, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
-    ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn"],
-                    help="spline: smooth force profile (ours); ctrnn: the thesis' 4-neuron CTRNN")
+    ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn", "neural"],
+                    help="spline: smooth force profile; ctrnn: the thesis' 4-neuron CTRNN; neural: ours, a "
+                         "16-neuron phase-driven CTRNN with a two-layer read-out (docs/training.md)")
     ap.add_argument("--steps", type=int, help="maximum optimiser steps (default 100, keystroke 30)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"],
@@ -33,8 +34,16 @@ def parse_args(argv=None, prog: str = "python -m train"):
                     help="keep the joint limits' MJCF stiffness at steps over 1 ms (MuJoCo's refsafe clamp off; "
                          "a 2 ms grasp is then 0.37 mm RMSE off a 0.1 ms run instead of 1.45 mm)")
     ap.add_argument("--knots-per-s", type=float, help="spline knots per second (default 40, keystroke 100)")
-    ap.add_argument("--init", default="inverse", choices=["inverse", "constant"],
-                    help="spline start: inverse (inverse kinematics + dynamics, default) or constant (2 N)")
+    ap.add_argument("--init", default=None, choices=["inverse", "default", "constant"],
+                    help="start: inverse (the inverse-dynamics forces: the spline fitted to them, a network "
+                         "pretrained on them; the spline's default), default (the controller's own: the thesis' "
+                         "all-ones CTRNN, a random neural network from --seed; the networks' default) or "
+                         "constant (the spline at 2 N)")
+    ap.add_argument("--seeds", type=int, default=1,
+                    help="multi-start: train K starts together as one batch (jax.vmap; the controller's default "
+                         "start and K-1 random ones drawn from --seed) and keep the best (default 1: one run)")
+    ap.add_argument("--devices", type=int, default=None,
+                    help="with --seeds: split the starts over this many devices (default: all JAX sees)")
     ap.add_argument("--curriculum-stages", type=int, default=1,
                     help="horizon curriculum stages (default 1 = score the whole run from the start)")
     ap.add_argument("--tol", type=float, default=5e-5,
@@ -86,6 +95,7 @@ def main(argv=None, prog: str = "python -m train") -> int:
     from mjx_finger.model import ModelError
     from mjx_finger.tasks import TaskError
     from mjx_finger.train.loop import TrainConfig, TrainingError, train
+    from mjx_finger.train.multistart import train_multistart
 
     config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=args.loss,
                          steps=args.steps, seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
@@ -97,7 +107,13 @@ def main(argv=None, prog: str = "python -m train") -> int:
                          linesearch_steps=args.linesearch_steps, stall_rtol=args.stall_rtol,
                          gradient=args.gradient, fixed_tendons=args.fixed_tendons)
     try:
-        metrics = train(config, resume=args.resume, progress=not args.quiet)
+        if args.seeds != 1 or args.devices is not None:
+            if args.resume:
+                raise ValueError("--resume continues a single run; a multi-start run (--seeds) starts afresh")
+            metrics = train_multistart(config, n_starts=args.seeds, n_devices=args.devices,
+                                       progress=not args.quiet)
+        else:
+            metrics = train(config, resume=args.resume, progress=not args.quiet)
     except (TaskError, ModelError, TrainingError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

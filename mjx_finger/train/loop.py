@@ -58,10 +58,15 @@ class TrainConfig:
         1.45 mm RMSE off a 0.1 ms run, ``docs/benchmarks.md``).
       knots_per_s: spline knots per second (spline controller); None: the task's
         default (40, keystroke 100: its press and release take 0.2-0.3 s).
-      init: spline start: "inverse" (default: inverse kinematics/dynamics give the
-        forces for the target, see ``mjx_finger.inverse``; gradients then polish
-        them) or "constant" (every tendon at 2 N).  The CTRNN always starts from
-        the thesis' all-ones parameters.
+      init: the controller's start.  "inverse": inverse kinematics/dynamics give the
+        forces for the target (``mjx_finger.inverse``); the spline is fitted to them by
+        least squares, a network (ctrnn, neural) is pretrained on them as a teacher
+        (``controllers.fit_to_forces``); gradients through the rollout then polish them.
+        "default": the controller's own start (``init(PRNGKey(seed))``: the thesis'
+        all-ones CTRNN, a random ``neural`` network, every spline tendon at 2 N).
+        "constant": the spline's 2 N start (the same as "default" for the spline).
+        None: the controller's default: "inverse" for the spline, "default" for the
+        networks (so what they reach is learned, not the teacher's).
       reference: reference file for the custom task.
       curriculum_stages: horizon curriculum: the steps are split into this many
         stages; stage k scores only the first (k+1)/stages of the run (the rest
@@ -112,7 +117,7 @@ class TrainConfig:
     dt_s: float | None = None
     refsafe: bool = True
     knots_per_s: float | None = None
-    init: str = "inverse"
+    init: str | None = None
     reference: str | None = None
     curriculum_stages: int = 1
     tol: float = 5e-5
@@ -143,8 +148,11 @@ class TrainConfig:
             raise ValueError(f"--linesearch-steps must be >= 1, got {self.linesearch_steps}")
         if self.gradient not in GRADIENTS:
             raise ValueError(f"unknown gradient {self.gradient!r}; choose one of {', '.join(GRADIENTS)}")
-        if self.init not in ("inverse", "constant"):
-            raise ValueError(f"unknown init {self.init!r}; choose inverse or constant")
+        if self.init not in (None, "inverse", "constant", "default"):
+            raise ValueError(f"unknown init {self.init!r}; choose inverse, default or constant")
+        if self.init == "constant" and self.controller != "spline":
+            raise ValueError(f"--init constant is the spline's 2 N start; the {self.controller} controller "
+                             "takes --init default (its own start) or inverse (pretrained on the inverse dynamics)")
         if not 1 <= self.curriculum_stages <= (self.steps or 10**9):
             raise ValueError(f"--curriculum-stages must be in 1..steps, got {self.curriculum_stages}")
         if not (self.reflex_kp_n_m >= 0 and self.reflex_kd_ns_m >= 0):
@@ -155,7 +163,12 @@ class TrainConfig:
             raise ValueError(f"--checkpoint-every must be >= 1, got {self.checkpoint_every}")
 
 
-DEFAULT_LR = {"spline": 0.1, "ctrnn": 0.05}
+DEFAULT_LR = {"spline": 0.1, "ctrnn": 0.05, "neural": 0.01}
+
+
+def default_init(controller: str) -> str:
+    """The start a controller trains from when ``--init`` is not given."""
+    return "inverse" if controller == "spline" else "default"
 
 
 def enable_compilation_cache(cache_dir: str) -> None:
@@ -203,7 +216,7 @@ def build(config: TrainConfig) -> Setup:
         config, dt_s=dt_s, piano_key=piano_key,
         steps=config.steps if config.steps is not None else task.default_steps,
         knots_per_s=config.knots_per_s if config.knots_per_s is not None else task.knots_per_s,
-        linesearch=config.linesearch or task.linesearch,
+        linesearch=config.linesearch or task.linesearch, init=config.init or default_init(config.controller),
         reflex=config.reflex if config.reflex is not None else task.uses_reflex,
         stall_rtol=config.stall_rtol if config.stall_rtol is not None else task.stall_rtol)
     config.validate()
@@ -362,17 +375,27 @@ def curriculum(config: TrainConfig, time_s):
 
 
 def initial_params(setup: Setup):
-    """The controller's start: the inverse-dynamics fit for the spline (``init="inverse"``)."""
+    """The controller's start (``TrainConfig.init``): with "inverse" the spline's
+    least-squares fit to the inverse-dynamics forces, or a network pretrained on them."""
     config = setup.config
-    if config.controller == "spline" and config.init == "inverse":
-        if setup.task.initial_forces is not None:
-            forces = setup.task.initial_forces(setup.model, setup.task.target)
-        else:
-            from mjx_finger.inverse import initial_forces
-
-            forces, _ = initial_forces(setup.model, setup.task.target)
+    params = setup.controller.init(jax.random.PRNGKey(config.seed))
+    if config.init != "inverse":
+        return params
+    forces = teacher_forces(setup)
+    if config.controller == "spline":
         return setup.controller.fit(forces)
-    return setup.controller.init(jax.random.PRNGKey(config.seed))
+    from mjx_finger.controllers import fit_to_forces
+
+    return fit_to_forces(setup.controller, params, forces)
+
+
+def teacher_forces(setup: Setup):
+    """The inverse-dynamics forces ``[T, 4]`` (N) for the run's target (``mjx_finger.inverse``)."""
+    if setup.task.initial_forces is not None:
+        return setup.task.initial_forces(setup.model, setup.task.target)
+    from mjx_finger.inverse import initial_forces
+
+    return initial_forces(setup.model, setup.task.target)[0]
 
 
 def _strong(tree):
@@ -572,7 +595,7 @@ def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, i
         "final_loss": final_loss,
         "fingertip_rmse_m": float(fingertip_rmse_m(tr, target)),
         "init_fingertip_rmse_m": init_rmse,
-        "init": setup.config.init if setup.config.controller == "spline" else "thesis",
+        "init": setup.config.init,
         "optimizer": setup.config.optimizer,
         "fingertip_mean_error_m": float(jnp.mean(jnp.linalg.norm(tr.tip_xz_m - target.tip_xz_m, axis=-1))),
         "angle_rmse_rad": float(angle_rmse_rad(tr, target)) if target.q_rad is not None else None,

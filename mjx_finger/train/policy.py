@@ -248,7 +248,7 @@ def track_rmse_m(m, policy, params, moves: Movements) -> np.ndarray:
     return np.array(out)
 
 
-THESIS_TASKS = ("grasp", "sine", "circle", "step")
+THESIS_TASKS = ("grasp", "sine", "circle_1s", "step")
 
 
 def thesis_task_rmse_m(m, policy, params) -> dict[str, float]:

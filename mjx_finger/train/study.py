@@ -281,8 +281,6 @@ def make_batched_update(setups, vmap: bool = True):
                      jacobian_chunk=jacobian_chunk)
         return metric(tr, target.replace(weight=weight))
 
-    batched_vg = jax.vmap(jax.value_and_grad(loss_one), in_axes=(0, 0, 0, None))
-
     if not vmap:
         lbfgs = s0.config.optimizer == "lbfgs"
 
@@ -316,40 +314,13 @@ def make_batched_update(setups, vmap: bool = True):
         update_lanes.traced = single
         return update_lanes, varying
 
-    if s0.config.optimizer == "lbfgs":
+    from mjx_finger.train.batched import batched_optimizer_step
 
-        def _update(params, opt_state, fields, reflex, weight):
-            # optax.value_and_grad_from_state, batched: reuse the line search's value and
-            # gradient; recompute (all lanes, once) only where one is missing (the first step)
-            stored = (optax.tree.get(opt_state, "value"), optax.tree.get(opt_state, "grad"))
-            finite = jnp.isfinite(stored[0])
+    step = batched_optimizer_step(lambda p, lane, w: loss_one(p, *lane, w), optimizer,
+                                  lbfgs=s0.config.optimizer == "lbfgs")
 
-            def recompute():
-                fresh = batched_vg(params, fields, reflex, weight)
-                pick = lambda a, b: jnp.where(finite.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
-                return jax.tree_util.tree_map(pick, stored, fresh)
-
-            value, grad = jax.lax.cond(jnp.all(finite), lambda: stored, recompute)
-
-            def one(p, s, g, v, f, r):
-                value_fn = lambda q: loss_one(q, f, r, weight)  # noqa: E731
-                upd, s = optimizer.update(g, s, p, value=v, grad=g, value_fn=value_fn)
-                return optax.apply_updates(p, upd), s
-
-            params, opt_state = jax.vmap(one)(params, opt_state, grad, value, fields, reflex)
-            return params, opt_state, value, jax.vmap(optax.tree.norm)(grad)
-
-    else:
-
-        def _update(params, opt_state, fields, reflex, weight):
-            value, grad = batched_vg(params, fields, reflex, weight)
-
-            def one(p, s, g):
-                upd, s = optimizer.update(g, s, p)
-                return optax.apply_updates(p, upd), s
-
-            params, opt_state = jax.vmap(one)(params, opt_state, grad)
-            return params, opt_state, value, jax.vmap(optax.tree.norm)(grad)
+    def _update(params, opt_state, fields, reflex, weight):
+        return step(params, opt_state, (fields, reflex), weight)
 
     _update = stored(_update, "vmap")
 

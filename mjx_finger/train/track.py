@@ -2,7 +2,7 @@
 
 ``R`` is a fingertip (``time,x,z``, m) or joint-angle (``time,mcp,pip,dip``, degrees) file
 (CSV or NPZ, as ``python -m train custom --reference``), or a thesis task by name
-(``grasp``, ``sine``, ``circle``, ``step``).  The policy (default: the shipped one,
+(``grasp``, ``sine``, ``circle`` (1.5 s), ``circle_1s``, ``step``).  The policy (default: the shipped one,
 ``models/policy``) runs in the loop with C MuJoCo, no training and no compilation;
 ``--fine-tune N`` first adapts it to this movement with ``N`` Adam steps of the
 closed-loop fingertip loss through MJX (the adapted policy is written to ``DIR/policy``).
@@ -28,7 +28,7 @@ from mjx_finger.model import MODELS_DIR
 
 SHIPPED_POLICY = MODELS_DIR / "policy"
 """The policy shipped with the package (``models/policy``: ``policy.json`` + ``policy_params.npz``)."""
-THESIS_REFERENCES = ("grasp", "sine", "circle", "step")
+THESIS_REFERENCES = ("grasp", "sine", "circle", "circle_1s", "step")
 
 
 class TrackError(ValueError):
