@@ -44,6 +44,9 @@ def parse_args(argv=None, prog: str = "python -m train"):
                          "start and K-1 random ones drawn from --seed) and keep the best (default 1: one run)")
     ap.add_argument("--devices", type=int, default=None,
                     help="with --seeds: split the starts over this many devices (default: all JAX sees)")
+    ap.add_argument("--time-budget", type=float, default=None, dest="time_budget_s",
+                    help="with --seeds: no start begins a new step after this many seconds (compilation "
+                         "included); the run then ends normally with what each start reached")
     ap.add_argument("--curriculum-stages", type=int, default=1,
                     help="horizon curriculum stages (default 1 = score the whole run from the start)")
     ap.add_argument("--tol", type=float, default=5e-5,
@@ -107,11 +110,11 @@ def main(argv=None, prog: str = "python -m train") -> int:
                          linesearch_steps=args.linesearch_steps, stall_rtol=args.stall_rtol,
                          gradient=args.gradient, fixed_tendons=args.fixed_tendons)
     try:
-        if args.seeds != 1 or args.devices is not None:
+        if args.seeds != 1 or args.devices is not None or args.time_budget_s is not None:
             if args.resume:
                 raise ValueError("--resume continues a single run; a multi-start run (--seeds) starts afresh")
             metrics = train_multistart(config, n_starts=args.seeds, n_devices=args.devices,
-                                       progress=not args.quiet)
+                                       progress=not args.quiet, time_budget_s=args.time_budget_s)
         else:
             metrics = train(config, resume=args.resume, progress=not args.quiet)
     except (TaskError, ModelError, TrainingError, ValueError) as err:

@@ -62,45 +62,48 @@ def batched_optimizer_step(loss_one, optimizer, lbfgs: bool):
     return update
 
 
-class Lockstep:
-    """Per-lane host-side optimiser steps whose loss evaluations are batched.
+class LanePool:
+    """Lane programs in threads whose loss evaluations are batched as they come.
 
-    ``step(params_list, states, weight)`` runs ``host.step(vg_i, params_i, state_i)`` (for
-    instance :class:`train.lbfgs.HostLBFGS`, whose line search asks for a varying number
-    of trial points) for every lane, each in its own thread; every time each running lane
-    waits for a value and gradient, the requests are stacked and answered by ONE call of
-    ``batched_vg(params[B], weight) -> (loss[B], grads[B])`` (lanes with no request are
-    padded with their current point).  So the lanes keep their own line searches and the
-    device sees one batched evaluation per round: as many rounds per step as the slowest
-    lane's trials.  Only the calling thread touches JAX.
+    ``run(programs)`` starts ``programs[i](vg)`` in its own thread; a program calls
+    ``vg(params, weight) -> (loss, grads)`` whenever it needs a value and gradient (an
+    L-BFGS step's line-search trials, step after step).  Each round, once every running
+    program waits for one, all the waiting requests are stacked and answered by ONE call of
+    ``batched_vg(params[B], weight[B, T])``; lanes with no request are padded with their
+    last point.  A lane that needs few trials per step simply takes its next step in the
+    next round, so the device runs ``max over lanes of (the lane's evaluations)`` rounds,
+    not ``sum over steps of (the slowest lane's trials)`` as a lockstep would.  Only the
+    calling thread touches JAX; ``on_round()`` is called after each round (progress).
     """
 
-    def __init__(self, host, batched_vg, place=lambda tree: tree):
-        self.host, self.batched_vg, self.place = host, batched_vg, place
+    def __init__(self, batched_vg, place=lambda tree: tree, on_round=lambda: None):
+        self.batched_vg, self.place, self.on_round = batched_vg, place, on_round
         self.rounds = 0
 
-    def step(self, params_list, states, weight):
+    def run(self, programs, pads):
+        """``pads[i]``: lane ``i``'s ``(params, weight)`` until it first asks."""
         import threading
 
-        n = len(params_list)
+        n = len(programs)
         cond = threading.Condition()
-        requests: dict[int, object] = {}
+        requests: dict[int, tuple] = {}
         answers: dict[int, tuple] = {}
         done = [False] * n
         results = [None] * n
         errors = []
+        last = list(pads)
 
         def lane(i):
-            def vg(p):
+            def vg(p, w):
                 with cond:
-                    requests[i] = p
+                    requests[i] = (p, w)
                     cond.notify_all()
                     while i not in answers:
                         cond.wait()
                     return answers.pop(i)
 
             try:
-                results[i] = self.host.step(vg, params_list[i], states[i])
+                results[i] = programs[i](vg)
             except BaseException as err:  # noqa: BLE001 - re-raised in the calling thread
                 errors.append(err)
             finally:
@@ -119,16 +122,19 @@ class Lockstep:
                     break
                 pending = dict(requests)
                 requests.clear()
-            batch = [pending.get(i, params_list[i]) for i in range(n)]
-            stacked = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *batch)
-            loss, grads = self.batched_vg(self.place(stacked), weight)
-            loss = jax.device_get(loss)
-            grads = jax.device_get(grads)
+            for i, req in pending.items():
+                last[i] = req
+            stack = lambda trees: jax.tree_util.tree_map(  # noqa: E731
+                lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *trees)
+            params = stack([q for q, _ in last])
+            weight = jnp.stack([jnp.asarray(w) for _, w in last])
+            loss, grads = jax.device_get(self.batched_vg(self.place(params), self.place(weight)))
             self.rounds += 1
             with cond:
                 for i in pending:
                     answers[i] = (loss[i], jax.tree_util.tree_map(lambda g: g[i], grads))
                 cond.notify_all()
+            self.on_round()
         for t in threads:
             t.join()
         if errors:

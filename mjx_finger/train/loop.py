@@ -36,7 +36,7 @@ class TrainConfig:
     Attributes:
       task: grasp | sine | circle | step | custom.
       out: run folder (created).
-      controller: spline (ours) | ctrnn (the thesis').
+      controller: spline | ctrnn (the thesis') | neural (ours: ``controllers.PhaseCTRNN``).
       loss: loss spec (see ``mjx_finger.losses.parse_loss``); default: the task's.
       steps: optimiser steps; None: the task's default (100, keystroke 30).
       seed: PRNG seed.

@@ -2,19 +2,21 @@
 
 ``python -m train TASK --seeds K [--devices D]``.  Lane 0 is the controller's own start
 (``loop.initial_params``: the thesis' all-ones CTRNN, the spline's inverse-dynamics fit,
-...), lanes 1..K-1 are ``controller.random_init`` of keys drawn from ``--seed``.  One
-compiled step (``train.batched``: ``jax.vmap`` of the loss's value and gradient and of
-the optimiser's update) advances every lane; the lane axis is sharded over a 1-D device
-mesh (``mjx_finger.parallel``), so the same code runs on one CPU, on N forced host devices
-(``XLA_FLAGS=--xla_force_host_platform_device_count=N``) and on GPUs.  A K that does not
-divide by D is padded with copies of the last lane, whose results are dropped.
+...), lanes 1..K-1 are ``controller.random_init`` of keys drawn from ``--seed``.  Every
+value and gradient is ONE compiled, ``jax.vmap``-ed call over the lanes, whose axis is
+sharded over a 1-D device mesh (``mjx_finger.parallel``): the same code runs on one CPU,
+on N forced host devices (``XLA_FLAGS=--xla_force_host_platform_device_count=N``) and on
+GPUs.  A K that does not divide by D is padded with copies of a lane, results dropped.
 
-The optimiser is the config's: optax's L-BFGS (each lane its own zoom line search, all
-lanes waiting for the slowest trial count) or Adam (clipping, warm-up + cosine).  A lane
-stops (its parameters frozen) once its loss reaches ``tol`` or stalls; the run ends when
-every lane has, or at ``steps``.  The best lane (C-MuJoCo re-scored loss of each lane's
-best parameters) is written as a normal run folder; ``metrics.json`` adds the per-start
-losses and ``starts.json``/``starts.png`` every lane's loss curve.
+Optimisers: L-BFGS (default): every lane runs the trainer's own host L-BFGS
+(``train.lbfgs``: its own zoom line search and curvature pairs) in a thread, and
+``train.batched.LanePool`` answers all the lanes' pending evaluations as one batch per
+round, so a lane never waits for another lane's line search to end its step (lane 0
+reproduces the single run, ``tests/test_multistart.py``).  Adam: all lanes in lockstep, the
+batched value and gradient, then a vmapped optax update.  A lane stops once its loss
+reaches ``tol`` or stalls.  Each lane's best parameters are re-scored with C MuJoCo and the
+best lane is written as a normal run folder; ``metrics.json`` adds the per-start figures,
+``starts.json`` / ``starts.png`` every lane's loss curve.
 """
 
 from __future__ import annotations
@@ -62,82 +64,132 @@ def lane_loss(setup: loop.Setup, lanes_per_device: int):
     return loss
 
 
-class _Lanes:
-    """The batch's optimiser: ``advance(active, weight) -> (loss[K], grad_norm[K])`` moves
-    every active lane one step; ``params(i)`` a lane's current parameters.
+def _batch(setup: loop.Setup, K: int, mesh):
+    """``(vg, place, B)``: the jitted batched ``value_and_grad(loss)(params[B], weight[B, T])``,
+    the function that pads a lane-stacked tree to ``B`` lanes and shards it, and ``B``."""
+    from jax.sharding import NamedSharding
+    from jax.sharding import PartitionSpec as P
 
-    L-BFGS: :class:`train.batched.Lockstep` around the trainer's host L-BFGS (each lane its
-    own line search, the trial points of all lanes evaluated as one batch).  Adam: the same
-    batched value and gradient, then a vmapped optax update."""
+    from mjx_finger.parallel import AXIS
 
-    def __init__(self, setup: loop.Setup, params0, mesh):
-        from jax.sharding import NamedSharding
-        from jax.sharding import PartitionSpec as P
+    B = -(-K // mesh.size) * mesh.size  # lanes, padded to a multiple of the devices
+    sharded = NamedSharding(mesh, P(AXIS))
+    vg = jax.jit(jax.vmap(jax.value_and_grad(lane_loss(setup, B // mesh.size))))
+    return vg, (lambda tree: jax.device_put(_pad_lanes(tree, B), sharded)), B
 
-        from mjx_finger.parallel import AXIS
-        from mjx_finger.train.batched import Lockstep
 
-        self.K = jax.tree_util.tree_leaves(params0)[0].shape[0]
-        self.B = -(-self.K // mesh.size) * mesh.size  # lanes padded to a multiple of the devices
-        self.sharded = NamedSharding(mesh, P(AXIS))
-        self.replicated = NamedSharding(mesh, P())
-        self.lbfgs = setup.config.optimizer == "lbfgs"
-        loss = lane_loss(setup, self.B // mesh.size)
-        take = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
-        # one compiled, batched value and gradient serves both optimisers (and, through the
-        # persistent cache, every run of the same task, controller and batch shape)
-        self.vg = jax.jit(jax.vmap(jax.value_and_grad(loss), in_axes=(0, None)))
-        if self.lbfgs:
-            self.host = loop.host_lbfgs(setup.config)
-            self.stepper = Lockstep(self.host, self.vg, place=self.place)
-            self.plist = [jax.device_get(take(params0, i)) for i in range(self.K)]
-            self.states = [self.host.init(p) for p in self.plist]
-        else:
-            opt = setup.optimizer
+def _lbfgs_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
+    """Every lane's own host L-BFGS run (``loop.host_lbfgs``), its evaluations batched by
+    :class:`train.batched.LanePool`.  Returns ``(losses, best, last, failure, compile_s, rounds)``."""
+    from mjx_finger.train.batched import LanePool
 
-            def apply(p, s, g):
-                upd, s = opt.update(g, s, p)
-                return optax.apply_updates(p, upd), s
+    config = setup.config
+    K = jax.tree_util.tree_leaves(params0)[0].shape[0]
+    vg, place, _ = _batch(setup, K, mesh)
+    host = loop.host_lbfgs(config)
+    stage_of, stage_weight = loop.curriculum(config, setup.task.target.time_s)
+    weights = [np.asarray(stage_weight(k)) for k in range(config.curriculum_stages)]
+    take = lambda tree, i: jax.tree_util.tree_map(lambda x: np.asarray(x[i]), tree)  # noqa: E731
+    losses = [[] for _ in range(K)]
+    best = [(math.inf, take(params0, i)) for i in range(K)]
+    last = [take(params0, i) for i in range(K)]
+    failure = [None] * K
+    timing = {"t0": time.perf_counter(), "compile_s": None}
 
-            self.apply = jax.jit(jax.vmap(apply))
-            self.p = self.place(params0)
-            self.s = jax.device_put(loop._strong(jax.vmap(opt.init)(self.p)), self.sharded)
+    def program(i):
+        def run(vg_lane):
+            p, state = last[i], host.init(last[i])
+            for step in range(config.steps):
+                if out_of_time():
+                    return
+                stage = stage_of(step)
+                if step > 0 and stage != stage_of(step - 1):  # new objective: this lane's optimiser forgets
+                    state, best[i] = host.init(p), (math.inf, p)
+                w = weights[stage]
+                new_p, state, loss, gnorm = host.step(lambda q: vg_lane(q, w), p, state)
+                loss, gnorm = float(loss), float(gnorm)
+                if not (math.isfinite(loss) and math.isfinite(gnorm)):
+                    failure[i] = f"non-finite {'loss' if not math.isfinite(loss) else 'gradient'} at step {step}"
+                    return
+                losses[i].append(loss)
+                if loss < best[i][0]:
+                    best[i] = (loss, p)  # the loss belongs to the params before this update
+                p = last[i] = new_p
+                if stage == config.curriculum_stages - 1 and (loss <= config.tol
+                                                              or loop._stalled(losses[i], config.stall_rtol)):
+                    return
 
-    def place(self, tree):
-        return jax.device_put(_pad_lanes(tree, self.B), self.sharded)
+        return run
 
-    def params(self, i):
-        if self.lbfgs:
-            return self.plist[i]
-        return jax.tree_util.tree_map(lambda x: x[i], self.p)
+    def on_round():
+        if timing["compile_s"] is None:
+            timing["compile_s"] = time.perf_counter() - timing["t0"]
+        done = [len(x) for x in losses]
+        bar.n = int(np.mean(done))
+        bar.set_postfix(best=f"{min(b[0] for b in best):.3e}", slowest=min(done), refresh=True)
 
-    def restart(self, setup):
-        """A new objective (the curriculum's next stage): every lane's optimiser forgets."""
-        if self.lbfgs:
-            self.states = [self.host.init(p) for p in self.plist]
-        else:
-            self.s = jax.device_put(loop._strong(jax.vmap(setup.optimizer.init)(self.p)), self.sharded)
+    pool = LanePool(vg, place=place, on_round=on_round)
+    pool.run([program(i) for i in range(K)], pads=[(last[i], weights[0]) for i in range(K)])
+    return losses, best, last, failure, timing["compile_s"], pool.rounds
 
-    def advance(self, active, weight):
-        weight = jax.device_put(weight, self.replicated)
-        loss, gnorm = np.full(self.K, np.nan), np.full(self.K, np.nan)
-        if self.lbfgs:
-            idx = [int(i) for i in np.nonzero(active)[0]]
-            out = self.stepper.step([self.plist[i] for i in idx], [self.states[i] for i in idx], weight)
-            for i, (p, st, v, g) in zip(idx, out):
-                self.plist[i], self.states[i] = p, st
-                loss[i], gnorm[i] = float(v), float(g)
-            return loss, gnorm
-        v, grads = self.vg(self.p, weight)
-        g = jax.vmap(optax.tree.norm)(grads)
-        new_p, new_s = self.apply(self.p, self.s, grads)
-        keep = jnp.asarray(np.concatenate([active, np.repeat(active[-1:], self.B - self.K)]))
+
+def _adam_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
+    """Adam on every lane in lockstep: the batched value and gradient, then a vmapped optax
+    update.  Returns ``(losses, best, last, failure, compile_s, rounds)``."""
+    config = setup.config
+    K = jax.tree_util.tree_leaves(params0)[0].shape[0]
+    vg, place, B = _batch(setup, K, mesh)
+    opt = setup.optimizer
+
+    def apply(p, s, g):
+        upd, s = opt.update(g, s, p)
+        return optax.apply_updates(p, upd), s
+
+    apply = jax.jit(jax.vmap(apply))
+    take = lambda tree, i: jax.tree_util.tree_map(lambda x: np.asarray(x[i]), tree)  # noqa: E731
+    params = place(params0)
+    state = place(loop._strong(jax.vmap(opt.init)(params0)))
+    stage_of, stage_weight = loop.curriculum(config, setup.task.target.time_s)
+    losses = [[] for _ in range(K)]
+    best = [(math.inf, take(params0, i)) for i in range(K)]
+    active = np.ones(K, dtype=bool)
+    failure = [None] * K
+    compile_s = None
+    rounds = 0
+    for step in range(config.steps):
+        if not active.any() or out_of_time():
+            break
+        stage = stage_of(step)
+        if step > 0 and stage != stage_of(step - 1):
+            state = place(loop._strong(jax.vmap(opt.init)(params)))
+            best = [(math.inf, take(params, i)) for i in range(K)]
+        t0 = time.perf_counter()
+        value, grads = vg(params, place(jnp.broadcast_to(stage_weight(stage), (K,) + stage_weight(stage).shape)))
+        new_params, new_state = apply(params, state, grads)
+        value = np.asarray(value)[:K]
+        gnorm = np.asarray(jax.vmap(optax.tree.norm)(grads))[:K]
+        rounds += 1
+        if compile_s is None:
+            compile_s = time.perf_counter() - t0
+        for i in np.nonzero(active)[0]:
+            if not (math.isfinite(value[i]) and math.isfinite(gnorm[i])):
+                failure[i] = f"non-finite {'loss' if not math.isfinite(value[i]) else 'gradient'} at step {step}"
+                active[i] = False
+                continue
+            losses[i].append(float(value[i]))
+            if value[i] < best[i][0]:
+                best[i] = (float(value[i]), take(params, i))
+        keep = jnp.asarray(np.concatenate([active, np.repeat(active[-1:], B - K)]))
         sel = lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
-        self.p = jax.tree_util.tree_map(sel, new_p, self.p)
-        self.s = jax.tree_util.tree_map(sel, new_s, self.s)
-        v, g = np.asarray(v)[: self.K], np.asarray(g)[: self.K]
-        loss[active], gnorm[active] = v[active], g[active]
-        return loss, gnorm
+        params = jax.tree_util.tree_map(sel, new_params, params)
+        state = jax.tree_util.tree_map(sel, new_state, state)
+        if stage == config.curriculum_stages - 1:
+            for i in np.nonzero(active)[0]:
+                if losses[i][-1] <= config.tol or loop._stalled(losses[i], config.stall_rtol):
+                    active[i] = False
+        bar.set_postfix(best=f"{min(b[0] for b in best):.3e}", active=int(active.sum()))
+        bar.update(1)
+    return losses, best, [take(params, i) for i in range(K)], failure, compile_s, rounds
 
 
 def _pad_lanes(tree, n: int):
@@ -149,15 +201,19 @@ def _pad_lanes(tree, n: int):
 
 
 def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | None = None,
-                     progress: bool = True) -> dict:
+                     progress: bool = True, time_budget_s: float | None = None) -> dict:
     """Train ``n_starts`` starts of ``config`` together over ``n_devices`` devices (None: all);
     write the best as ``config.out``'s run folder; return its metrics (with the per-start
-    figures under ``starts``)."""
+    figures under ``per_start_*``).  ``time_budget_s``: no lane starts a new step after this
+    much wall time (s, counted from the start, compilation included); the run then finishes
+    normally with what every lane has (``metrics["stopped_at_time_budget"]``)."""
     from tqdm import tqdm
 
     config.validate()
     if n_starts < 1:
         raise ValueError(f"--seeds must be >= 1, got {n_starts}")
+    if time_budget_s is not None and not time_budget_s > 0:
+        raise ValueError(f"--time-budget must be > 0 s, got {time_budget_s}")
     mesh = device_mesh(n_devices)
     setup = loop.build(config)
     loop.enable_compilation_cache(config.cache_dir)
@@ -171,49 +227,25 @@ def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | N
     take = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
     init_rmse = [float(fingertip_rmse_m(loop.score(setup, take(params0, i))[1], setup.task.target))
                  for i in range(K)]
-    lanes = _Lanes(setup, params0, mesh)
-    stage_of, stage_weight = loop.curriculum(config, setup.task.target.time_s)
-
-    losses = [[] for _ in range(K)]
-    best = [(math.inf, take(params0, i)) for i in range(K)]
-    active = np.ones(K, dtype=bool)
-    failure = [None] * K
-    compile_s = None
     bar = tqdm(total=config.steps, disable=not progress, unit="it", dynamic_ncols=True,
                desc=f"{config.task}/{config.controller} x{K}")
-    for step in range(config.steps):
-        if not active.any():
-            break
-        stage = stage_of(step)
-        if step > 0 and stage != stage_of(step - 1):
-            lanes.restart(setup)
-            best = [(math.inf, lanes.params(i)) for i in range(K)]
-        before = [lanes.params(i) if active[i] else None for i in range(K)]
-        t0 = time.perf_counter()
-        loss, gnorm = lanes.advance(active.copy(), stage_weight(stage))
-        if compile_s is None:
-            compile_s = time.perf_counter() - t0
-        for i in np.nonzero(active)[0]:
-            if not (math.isfinite(loss[i]) and math.isfinite(gnorm[i])):
-                failure[i] = f"non-finite {'loss' if not math.isfinite(loss[i]) else 'gradient'} at step {step}"
-                active[i] = False
-                continue
-            losses[i].append(float(loss[i]))
-            if loss[i] < best[i][0]:
-                best[i] = (float(loss[i]), before[i])  # the loss belongs to the params before this update
-        if stage == config.curriculum_stages - 1:
-            for i in np.nonzero(active)[0]:
-                if losses[i][-1] <= config.tol or loop._stalled(losses[i], config.stall_rtol):
-                    active[i] = False
-        bar.set_postfix(best=f"{min(b[0] for b in best):.3e}", active=int(active.sum()))
-        bar.update(1)
+    stopped = []
+
+    def out_of_time():
+        if time_budget_s is not None and time.perf_counter() - t_start > time_budget_s:
+            stopped.append(True)
+            return True
+        return False
+
+    run_lanes = _lbfgs_lanes if config.optimizer == "lbfgs" else _adam_lanes
+    losses, best, last, failure, compile_s, rounds = run_lanes(setup, params0, mesh, bar, out_of_time)
     bar.close()
 
     # each lane's best and last parameters, re-scored with C MuJoCo; the best lane is the run's result
     final, per_start = [], []
     for i in range(K):
         scored = []
-        for p in (best[i][1], lanes.params(i)):
+        for p in (best[i][1], last[i]):
             v, tr, _ = loop.score(setup, p)
             if math.isfinite(v):
                 scored.append((v, float(fingertip_rmse_m(tr, setup.task.target)), p))
@@ -230,7 +262,8 @@ def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | N
     rmse = np.array([s["fingertip_rmse_m"] for s in per_start])
     extra = {
         "starts": K, "devices": mesh.size, "device_kind": str(mesh.devices.flat[0].device_kind),
-        "best_start": best_i, "batched_evaluations": getattr(getattr(lanes, "stepper", None), "rounds", None),
+        "best_start": best_i, "batched_evaluations": rounds, "stopped_at_time_budget": bool(stopped),
+        "time_budget_s": time_budget_s,
         "per_start_final_loss": [s["final_loss"] for s in per_start],
         "per_start_fingertip_rmse_m": rmse.tolist(),
         "starts_fingertip_rmse_m": {"best": float(rmse.min()), "median": float(np.median(rmse)),

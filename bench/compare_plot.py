@@ -1,0 +1,59 @@
+"""compare.png per task: the loss curves (fingertip RMSE, mm) of every controller's best start.
+
+    python bench/compare_plot.py --runs runs/table --out media
+
+Reads ``RUNS/TASK_CONTROLLER*/losses.json`` and ``metrics.json`` (the folders
+``bench/controller_table.py`` writes) and draws one figure per task, ``OUT/compare_TASK.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+
+def main(argv=None) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjx_finger.io_utils import atomic_path
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", required=True, type=pathlib.Path)
+    ap.add_argument("--out", required=True, type=pathlib.Path)
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    by_task: dict[str, list[pathlib.Path]] = {}
+    for d in sorted(args.runs.iterdir()):
+        if (d / "metrics.json").exists() and (d / "losses.json").exists():
+            by_task.setdefault(json.loads((d / "metrics.json").read_text())["task"], []).append(d)
+    for task, dirs in by_task.items():
+        fig, ax = plt.subplots(figsize=(6.5, 4))
+        for d in dirs:
+            m = json.loads((d / "metrics.json").read_text())
+            losses = json.loads((d / "losses.json").read_text())
+            cfg = json.loads((d / "config.json").read_text())
+            how = [m["init"] + " start", f"{m.get('starts', 1)} starts"]
+            how += [m["optimizer"]] if m["optimizer"] != "lbfgs" else []
+            how += [f"{cfg['curriculum_stages']}-stage curriculum"] if cfg.get("curriculum_stages", 1) > 1 else []
+            label = f"{m['controller']} ({', '.join(how)}): {1000 * m['fingertip_rmse_m']:.2f} mm"
+            ax.semilogy([1000 * v for v in losses] if m["loss"] == "tip" else losses, label=label)
+        ax.set_xlabel("optimiser step (the best start's curve)")
+        ax.set_ylabel("fingertip RMSE (mm)" if all(json.loads((d / "metrics.json").read_text())["loss"] == "tip"
+                                                   for d in dirs) else "loss")
+        ax.set_title(f"{task}: the controllers' loss curves")
+        ax.legend(fontsize=7, loc="best")
+        fig.tight_layout()
+        with atomic_path(args.out / f"compare_{task}.png") as tmp:
+            fig.savefig(tmp, format="png", dpi=110)
+        plt.close(fig)
+        print(args.out / f"compare_{task}.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,64 @@
+"""Multi-start scaling: wall time and best loss at K = 1, 8, 64 starts (docs/controllers.md).
+
+    python bench/multistart_scaling.py --out runs/scaling --json bench/results/multistart_scaling_HOST.json
+
+Each K is one ``python -m train TASK --controller C --seeds K --steps N --tol 0`` run in its own
+process (default: the sudden force change, the thesis' CTRNN, 20 L-BFGS steps per start), with
+the persistent compilation cache (compile time reported apart).  Prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, type=pathlib.Path)
+    ap.add_argument("--task", default="step")
+    ap.add_argument("--controller", default="ctrnn")
+    ap.add_argument("--starts", default="1,8,64")
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--devices", type=int, default=None)
+    ap.add_argument("--cache-dir", default=None, help="JAX cache (default: the trainer's)")
+    ap.add_argument("--json", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    rows = []
+    for k in [int(x) for x in args.starts.split(",")]:
+        out = args.out / f"{args.task}_{args.controller}_k{k}"
+        cmd = [sys.executable, "-m", "train", args.task, "--controller", args.controller, "--seeds", str(k),
+               "--steps", str(args.steps), "--tol", "0", "--no-video", "--quiet", "--out", str(out)]
+        if args.devices:
+            cmd += ["--devices", str(args.devices)]
+        if args.cache_dir is not None:
+            cmd += ["--cache-dir", args.cache_dir]
+        if k == 1:
+            cmd += ["--devices", "1"] if not args.devices else []  # one start through the batched path too
+        print(" ".join(cmd), flush=True)
+        subprocess.run(cmd, check=True)
+        m = json.loads((out / "metrics.json").read_text())
+        rows.append({"starts": k, "wall_s": m["wall_s"], "compile_s": m["compile_s"],
+                     "batched_evaluations": m["batched_evaluations"], "best_loss": min(m["per_start_final_loss"]),
+                     "best_fingertip_rmse_mm": 1000 * m["fingertip_rmse_m"],
+                     "median_fingertip_rmse_mm": 1000 * m["starts_fingertip_rmse_m"]["median"],
+                     "devices": m["devices"], "device": m["device"], "backend": m["backend"],
+                     "command": " ".join(cmd[1:])})
+    print("| K | wall (s) | compile (s) | batched evaluations | best fingertip RMSE (mm) | median (mm) |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['starts']} | {r['wall_s']:.0f} | {r['compile_s']:.0f} | {r['batched_evaluations']} | "
+              f"{r['best_fingertip_rmse_mm']:.2f} | {r['median_fingertip_rmse_mm']:.2f} |")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_suffix(".tmp")
+        tmp.write_text(json.dumps(rows, indent=1))
+        tmp.replace(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
