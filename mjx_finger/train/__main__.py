@@ -19,7 +19,7 @@ def parse_args(argv=None, prog: str = "python -m train"):
     ap.add_argument("--loss", help="loss spec, e.g. tip, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
     ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn", "neural"],
                     help="spline: smooth force profile; ctrnn: the thesis' 4-neuron CTRNN; neural: ours, a "
-                         "16-neuron phase-driven CTRNN with a two-layer read-out (docs/training.md)")
+                         "16-neuron phase-driven CTRNN with a two-layer read-out (docs/controllers.md)")
     ap.add_argument("--steps", type=int, help="maximum optimiser steps (default 100, keystroke 30)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"],
@@ -27,7 +27,7 @@ def parse_args(argv=None, prog: str = "python -m train"):
     ap.add_argument("--linesearch", choices=["zoom", "backtracking"],
                     help="L-BFGS line search (default: zoom)")
     ap.add_argument("--linesearch-steps", type=int, default=20, help="most trials per line search (default 20)")
-    ap.add_argument("--lr", type=float, help="adam's peak learning rate (default 0.1 spline, 0.05 ctrnn)")
+    ap.add_argument("--lr", type=float, help="adam's peak learning rate (default 0.1 spline, 0.05 ctrnn, 0.01 neural)")
     ap.add_argument("--dt", type=float, default=None, dest="dt_s",
                     help="control/simulation step in s (default: 0.001, keystroke 0.002)")
     ap.add_argument("--no-refsafe", dest="refsafe", action="store_false",
