@@ -96,10 +96,9 @@ def main(argv=None) -> int:
               f"{r['start_rmse_mm']:.1f} | {s.get('best', float('nan')):.2f} / {s.get('median', float('nan')):.2f} / "
               f"{s.get('worst', float('nan')):.1f} | {r['steps_best_start']} | {r['wall_s']:.0f} | {r['compile_s']:.0f} |")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rows, indent=1))
-        tmp.replace(args.json)
+        from mjx_finger.io_utils import write_json
+
+        write_json(args.json, rows)
     return 0
 
 

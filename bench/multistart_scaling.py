@@ -53,10 +53,9 @@ def main(argv=None) -> int:
         print(f"| {r['starts']} | {r['wall_s']:.0f} | {r['compile_s']:.0f} | {r['batched_evaluations']} | "
               f"{r['best_fingertip_rmse_mm']:.2f} | {r['median_fingertip_rmse_mm']:.2f} |")
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_suffix(".tmp")
-        tmp.write_text(json.dumps(rows, indent=1))
-        tmp.replace(args.json)
+        from mjx_finger.io_utils import write_json
+
+        write_json(args.json, rows)
     return 0
 
 

@@ -21,11 +21,9 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import jax  # noqa: E402
-
 from mjx_finger import data as D  # noqa: E402
 from mjx_finger import sysid as S  # noqa: E402
-from mjx_finger.io_utils import write_json  # noqa: E402
+from mjx_finger.io_utils import enable_compilation_cache, write_json  # noqa: E402
 from mjx_finger.sysid import freeset as F  # noqa: E402
 from mjx_finger.sysid.lm import LMConfig, compile_recordings, fit_lm  # noqa: E402
 from mjx_finger.sysid.uncertainty import intervals  # noqa: E402
@@ -40,8 +38,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(REPO / "bench" / "results" / "sysid_solvers.json"))
     ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
     args = ap.parse_args(argv)
-    jax.config.update("jax_compilation_cache_dir", args.cache_dir)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    enable_compilation_cache(args.cache_dir)
     recs = D.load_recordings(args.data)
     ipj = D.load_ipj_coupling(pathlib.Path(args.data) / "IPJ_coupling")
     problem = S.Problem()

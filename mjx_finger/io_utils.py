@@ -1,4 +1,5 @@
-"""Small file helpers: every result file is written to a temp name, then renamed."""
+"""Small file helpers: every result file is written to a temp name, then renamed; JAX's
+compilation cache folder."""
 
 from __future__ import annotations
 
@@ -38,3 +39,14 @@ def write_json(path, obj) -> None:
     """Write ``obj`` as pretty JSON, atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def enable_compilation_cache(cache_dir: str) -> None:
+    """Use JAX's persistent compilation cache in ``cache_dir`` (created; "" leaves it off):
+    a second run of the same computation starts in seconds."""
+    if cache_dir:
+        import jax
+
+        pathlib.Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", cache_dir)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)

@@ -19,6 +19,19 @@ SHARED = REPO.parent / "shared"
 
 
 @pytest.fixture(scope="session")
+def small_reference(tmp_path_factory):
+    """A 0.15 s joint-angle reference (a steady flexion of all three joints): the training
+    tests' task, short enough that a trainer compiles in seconds."""
+    import numpy as np
+
+    path = tmp_path_factory.mktemp("ref") / "flex.csv"
+    t = np.linspace(0, 0.15, 16)
+    rows = "\n".join(f"{ti},{20 * ti / 0.15},{30 * ti / 0.15},{10 * ti / 0.15}" for ti in t)
+    path.write_text("time,mcp,pip,dip\n" + rows + "\n")
+    return path
+
+
+@pytest.fixture(scope="session")
 def finger_model():
     from mjx_finger.model import load_model
 

@@ -20,15 +20,6 @@ from conftest import JAX_CACHE_DIR
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def flex_reference(tmp_path_factory):
-    path = tmp_path_factory.mktemp("ref") / "flex.csv"
-    t = np.linspace(0, 0.15, 16)
-    rows = "\n".join(f"{ti},{20 * ti / 0.15},{30 * ti / 0.15},{10 * ti / 0.15}" for ti in t)
-    path.write_text("time,mcp,pip,dip\n" + rows + "\n")
-    return path
-
-
 def _run_cli(args, devices: int):
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-m", "train", *args], cwd=REPO, env=env, capture_output=True,
@@ -36,10 +27,10 @@ def _run_cli(args, devices: int):
     return proc
 
 
-def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run(tmp_path, flex_reference):
+def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run(tmp_path, small_reference):
     from mjx_finger.train.loop import TrainConfig, train
 
-    common = ["custom", "--reference", str(flex_reference), "--steps", "4", "--tol", "0", "--no-video",
+    common = ["custom", "--reference", str(small_reference), "--steps", "4", "--tol", "0", "--no-video",
               "--quiet", "--cache-dir", JAX_CACHE_DIR]
     proc = _run_cli([*common, "--seeds", "3", "--devices", "2", "--out", str(tmp_path / "ms")], devices=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -53,7 +44,7 @@ def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run
     assert len({round(x[0], 12) for x in starts["losses"]}) == 3  # three different starts
     assert (tmp_path / "ms" / "starts.png").stat().st_size > 10_000
     # lane 0 is the controller's own start, trained exactly as a single run trains it
-    single = train(TrainConfig(task="custom", out=str(tmp_path / "one"), reference=str(flex_reference), steps=4,
+    single = train(TrainConfig(task="custom", out=str(tmp_path / "one"), reference=str(small_reference), steps=4,
                                tol=0.0, video=False, cache_dir=JAX_CACHE_DIR), progress=False)
     assert m["per_start_fingertip_rmse_m"][0] == pytest.approx(single["fingertip_rmse_m"], rel=1e-6)
     assert starts["losses"][0] == pytest.approx(json.loads((tmp_path / "one" / "losses.json").read_text()),
@@ -62,9 +53,9 @@ def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run
         assert m["per_start_fingertip_rmse_m"][i] < m["per_start_init_fingertip_rmse_m"][i]
 
 
-def test_multistart_with_adam(tmp_path, flex_reference):
+def test_multistart_with_adam(tmp_path, small_reference):
     """Adam batched: the same compiled value-and-gradient as the L-BFGS test's (same batch shape)."""
-    proc = _run_cli(["custom", "--reference", str(flex_reference), "--optimizer", "adam", "--steps", "3", "--tol",
+    proc = _run_cli(["custom", "--reference", str(small_reference), "--optimizer", "adam", "--steps", "3", "--tol",
                      "0", "--seeds", "3", "--devices", "2", "--no-video", "--quiet", "--cache-dir", JAX_CACHE_DIR,
                      "--out", str(tmp_path / "adam")], devices=2)
     assert proc.returncode == 0, proc.stderr[-3000:]

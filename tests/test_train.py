@@ -153,15 +153,6 @@ def test_inverse_kinematics_tracks_a_reachable_path():
 
 
 # --- the training loop (one small compiled run, reused) -----------------------------------
-@pytest.fixture(scope="module")
-def small_reference(tmp_path_factory):
-    path = tmp_path_factory.mktemp("ref") / "flex.csv"
-    t = np.linspace(0, 0.15, 16)
-    rows = "\n".join(f"{ti},{20 * ti / 0.15},{30 * ti / 0.15},{10 * ti / 0.15}" for ti in t)
-    path.write_text("time,mcp,pip,dip\n" + rows + "\n")
-    return path
-
-
 def _config(out, reference, **kw):
     from conftest import JAX_CACHE_DIR
     from mjx_finger.train.loop import TrainConfig

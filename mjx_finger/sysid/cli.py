@@ -10,7 +10,7 @@ import sys
 import jax
 
 from mjx_finger import data as D
-from mjx_finger.io_utils import write_json
+from mjx_finger.io_utils import enable_compilation_cache, write_json
 from mjx_finger.identified import SysidError, load_identified_model, params_from_file, write_identified
 from mjx_finger.sysid.adam import fit
 from mjx_finger.sysid.batch import make_batch
@@ -48,10 +48,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
     args = ap.parse_args(argv)
     if args.steps < 1 or args.n_sub < 1:
         ap.error("--steps and --n-sub must be >= 1")
-    if args.cache_dir:
-        pathlib.Path(args.cache_dir).mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", args.cache_dir)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    enable_compilation_cache(args.cache_dir)
 
 
     try:

@@ -73,11 +73,9 @@ def select(entries: list[dict], *, criterion: str = "worst", ipj_max_deg: float 
 
 
 def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
-    import jax
-
     from mjx_finger import data as D
     from mjx_finger.identified import load_identified_model, write_identified
-    from mjx_finger.io_utils import write_json
+    from mjx_finger.io_utils import enable_compilation_cache, write_json
     from mjx_finger.sysid.mjx_model import Problem
     from mjx_finger.sysid.scoring import ipj_score, score
 
@@ -114,10 +112,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
         ap.error(f"--rec-norms {norms}: choose from {','.join(DEFAULT_REC_NORMS)}")
     if args.iters < 1 or args.refit_iters < 1:
         ap.error("--iters and --refit-iters must be >= 1")
-    if args.cache_dir:
-        pathlib.Path(args.cache_dir).mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", args.cache_dir)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    enable_compilation_cache(args.cache_dir)
     try:
         recs = D.load_recordings(args.data)
         ipj = D.load_ipj_coupling(pathlib.Path(args.data) / "IPJ_coupling")

@@ -8,8 +8,11 @@ shares the compiled step.
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 
@@ -60,6 +63,29 @@ def batched_optimizer_step(loss_one, optimizer, lbfgs: bool):
         return params, opt_state, value, jax.vmap(optax.tree.norm)(grad)
 
     return update
+
+
+def record_lane_losses(loss, grad_norm, step: int, active, losses, best, failure, params_of) -> None:
+    """One step's bookkeeping for every ``active`` lane ``i`` (updated in place): a
+    non-finite ``loss[i]`` or ``grad_norm[i]`` ends the lane (``failure[i]`` says why,
+    ``active[i] = False``); otherwise the loss is appended to ``losses[i]`` and, where it
+    improves on ``best[i] = (loss, params)``, ``best[i]`` becomes ``(loss, params_of(i))``:
+    the parameters the loss was computed at (before this step's update)."""
+    for i in np.nonzero(active)[0]:
+        if not (math.isfinite(loss[i]) and math.isfinite(grad_norm[i])):
+            failure[i] = f"non-finite {'loss' if not math.isfinite(loss[i]) else 'gradient'} at step {step}"
+            active[i] = False
+            continue
+        losses[i].append(float(loss[i]))
+        if loss[i] < best[i][0]:
+            best[i] = (float(loss[i]), params_of(i))
+
+
+def where_lanes(keep, new_tree, old_tree):
+    """``new_tree`` on the lanes where ``keep [B]`` is true, ``old_tree`` elsewhere (leading axis)."""
+    keep = jnp.asarray(keep)
+    return jax.tree_util.tree_map(
+        lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old), new_tree, old_tree)
 
 
 class LanePool:

@@ -15,7 +15,7 @@ import numpy as np
 import optax
 
 from mjx_finger.controllers import make_controller
-from mjx_finger.io_utils import atomic_path, write_json
+from mjx_finger.io_utils import atomic_path, enable_compilation_cache, write_json  # noqa: F401 (re-exported)
 from mjx_finger.losses import angle_rmse_rad, fingertip_rmse_m, parse_loss
 from mjx_finger.model import load_model
 from mjx_finger.reflex import KD_NS_M, KP_N_M, reflex_for
@@ -169,14 +169,6 @@ DEFAULT_LR = {"spline": 0.1, "ctrnn": 0.05, "neural": 0.01}
 def default_init(controller: str) -> str:
     """The start a controller trains from when ``--init`` is not given."""
     return "inverse" if controller == "spline" else "default"
-
-
-def enable_compilation_cache(cache_dir: str) -> None:
-    """Use JAX's persistent compilation cache (a second run starts in seconds)."""
-    if cache_dir:
-        pathlib.Path(cache_dir).mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", cache_dir)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 @dataclasses.dataclass
@@ -579,8 +571,10 @@ def score(setup: Setup, params):
 
 
 def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, init_rmse=None,
-           extra: dict | None = None) -> dict:
-    """Final rollout with the best parameters; write params, metrics, plots and video."""
+           extra: dict | None = None, extra_files: tuple = ()) -> dict:
+    """Final rollout with the best parameters; write params, metrics, plots and video.
+    ``extra`` is merged into the metrics; ``extra_files`` are result files the caller has
+    written, listed first in ``metrics["files"]``."""
     final_loss, tr, forces = score(setup, params)
     target = setup.task.target
     metrics = {
@@ -619,7 +613,7 @@ def finish(setup: Setup, params, losses, wall_s, compile_s, out: pathlib.Path, i
     tr.save_npz(out / "trajectory.npz")
     with atomic_path(out / "losses.json") as tmp:
         tmp.write_text(json.dumps(losses))
-    metrics["files"] = write_figures(setup, tr, losses, out)
+    metrics["files"] = list(extra_files) + write_figures(setup, tr, losses, out)
     if not setup.config.video:
         metrics["video"] = "off (--no-video)"
     else:  # last, after every other result: a broken renderer loses nothing

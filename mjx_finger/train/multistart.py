@@ -33,9 +33,10 @@ import optax
 
 from mjx_finger.io_utils import write_json
 from mjx_finger.losses import fingertip_rmse_m
-from mjx_finger.parallel import device_mesh
+from mjx_finger.parallel import device_mesh, shard
 from mjx_finger.sim import jacobian_chunk_for_batch, rollout
 from mjx_finger.train import loop
+from mjx_finger.train.batched import LanePool, record_lane_losses, where_lanes
 
 
 def start_params(setup: loop.Setup, n_starts: int):
@@ -66,23 +67,16 @@ def lane_loss(setup: loop.Setup, lanes_per_device: int):
 
 def _batch(setup: loop.Setup, K: int, mesh):
     """``(vg, place, B)``: the jitted batched ``value_and_grad(loss)(params[B], weight[B, T])``,
-    the function that pads a lane-stacked tree to ``B`` lanes and shards it, and ``B``."""
-    from jax.sharding import NamedSharding
-    from jax.sharding import PartitionSpec as P
-
-    from mjx_finger.parallel import AXIS
-
+    the function that pads a lane-stacked tree to ``B`` lanes and shards it over ``mesh``
+    (``parallel.shard``), and ``B``."""
     B = -(-K // mesh.size) * mesh.size  # lanes, padded to a multiple of the devices
-    sharded = NamedSharding(mesh, P(AXIS))
     vg = jax.jit(jax.vmap(jax.value_and_grad(lane_loss(setup, B // mesh.size))))
-    return vg, (lambda tree: jax.device_put(_pad_lanes(tree, B), sharded)), B
+    return vg, (lambda tree: shard(tree, mesh)[0]), B
 
 
 def _lbfgs_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
     """Every lane's own host L-BFGS run (``loop.host_lbfgs``), its evaluations batched by
     :class:`train.batched.LanePool`.  Returns ``(losses, best, last, failure, compile_s, rounds)``."""
-    from mjx_finger.train.batched import LanePool
-
     config = setup.config
     K = jax.tree_util.tree_leaves(params0)[0].shape[0]
     vg, place, _ = _batch(setup, K, mesh)
@@ -164,25 +158,18 @@ def _adam_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
             state = place(loop._strong(jax.vmap(opt.init)(params)))
             best = [(math.inf, take(params, i)) for i in range(K)]
         t0 = time.perf_counter()
-        value, grads = vg(params, place(jnp.broadcast_to(stage_weight(stage), (K,) + stage_weight(stage).shape)))
+        weight = stage_weight(stage)
+        value, grads = vg(params, place(jnp.broadcast_to(weight, (K,) + weight.shape)))
         new_params, new_state = apply(params, state, grads)
         value = np.asarray(value)[:K]
         gnorm = np.asarray(jax.vmap(optax.tree.norm)(grads))[:K]
         rounds += 1
         if compile_s is None:
             compile_s = time.perf_counter() - t0
-        for i in np.nonzero(active)[0]:
-            if not (math.isfinite(value[i]) and math.isfinite(gnorm[i])):
-                failure[i] = f"non-finite {'loss' if not math.isfinite(value[i]) else 'gradient'} at step {step}"
-                active[i] = False
-                continue
-            losses[i].append(float(value[i]))
-            if value[i] < best[i][0]:
-                best[i] = (float(value[i]), take(params, i))
-        keep = jnp.asarray(np.concatenate([active, np.repeat(active[-1:], B - K)]))
-        sel = lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
-        params = jax.tree_util.tree_map(sel, new_params, params)
-        state = jax.tree_util.tree_map(sel, new_state, state)
+        record_lane_losses(value, gnorm, step, active, losses, best, failure, lambda i: take(params, i))
+        keep = np.concatenate([active, np.repeat(active[-1:], B - K)])  # the padding follows lane K-1
+        params = where_lanes(keep, new_params, params)
+        state = where_lanes(keep, new_state, state)
         if stage == config.curriculum_stages - 1:
             for i in np.nonzero(active)[0]:
                 if losses[i][-1] <= config.tol or loop._stalled(losses[i], config.stall_rtol):
@@ -190,14 +177,6 @@ def _adam_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
         bar.set_postfix(best=f"{min(b[0] for b in best):.3e}", active=int(active.sum()))
         bar.update(1)
     return losses, best, [take(params, i) for i in range(K)], failure, compile_s, rounds
-
-
-def _pad_lanes(tree, n: int):
-    b = jax.tree_util.tree_leaves(tree)[0].shape[0]
-    if n == b:
-        return tree
-    return jax.tree_util.tree_map(lambda x: jnp.concatenate([jnp.asarray(x), jnp.repeat(jnp.asarray(x)[-1:], n - b,
-                                                                                      axis=0)]), tree)
 
 
 def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | None = None,
@@ -272,9 +251,7 @@ def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | N
         "per_start_init_fingertip_rmse_m": init_rmse,
     }
     m = loop.finish(setup, final[best_i][1], losses[best_i], wall_s, compile_s or 0.0, out, init_rmse[best_i],
-                    extra=extra)
-    m["files"] = m.get("files", []) + ["starts.json", "starts.png"]
-    write_json(out / "metrics.json", m)
+                    extra=extra, extra_files=("starts.json", "starts.png"))
     return m
 
 

@@ -204,6 +204,7 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
 
     from mjx_finger.losses import fingertip_rmse_m
     from mjx_finger.train import loop
+    from mjx_finger.train.batched import record_lane_losses, where_lanes
 
     loop.enable_compilation_cache(configs[0].cache_dir)
     setups = setups if setups is not None else [loop.build(c) for c in configs]
@@ -277,19 +278,11 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
             loss, gnorm = np.asarray(loss), np.asarray(gnorm)
             if compile_s is None:
                 compile_s = time.perf_counter() - t0
-            for i in np.nonzero(active)[0]:
-                if not (math.isfinite(loss[i]) and math.isfinite(gnorm[i])):
-                    failure[i] = f"non-finite {'loss' if not math.isfinite(loss[i]) else 'gradient'} at step {step}"
-                    active[i] = False
-                    continue
-                losses[i].append(float(loss[i]))
-                if loss[i] < best[i][0]:
-                    best[i] = (float(loss[i]), take(params, i))  # the loss of the params before this update
+            # the losses belong to the params before this update
+            record_lane_losses(loss, gnorm, step, active, losses, best, failure, lambda i: take(params, i))
             # lanes that are done keep their parameters (the batch still computes them)
-            keep = jnp.asarray(active)
-            sel = lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
-            params = jax.tree_util.tree_map(sel, new_params, params)
-            opt_state = jax.tree_util.tree_map(sel, new_state, opt_state)
+            params = where_lanes(active, new_params, params)
+            opt_state = where_lanes(active, new_state, opt_state)
             last_stage = stage == cfg.curriculum_stages - 1
             for i in np.nonzero(active)[0]:
                 if last_stage and (losses[i][-1] <= cfg.tol or stalled(losses[i], stall_rtol)):
