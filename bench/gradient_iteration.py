@@ -27,10 +27,13 @@ One run, one machine, three measurements (issue #8, items 1, 2 and 6):
    run to convergence, differentiated at its solution: ``docs/gradients.md``) against
    MJX's own step with one Newton iteration (before that fix), interleaved (not in the
    default sections).
+6. **trainer**: the trainer's real gradient (fixed tendons, ``jacobian`` rule) batched over
+   ``--batch-sizes`` against the C peer on the same model and host (not in the default
+   sections; what ``scripts/gpu_run.sh`` measures on the GPU).
 
 Usage::
 
-    .venv/bin/python bench/gradient_iteration.py [--sections iteration,peer,scaling,fixed,solver]
+    .venv/bin/python bench/gradient_iteration.py [--sections iteration,peer,scaling,fixed,solver,trainer]
         [--repeats 5] [--batch-sizes 1,4,16,64] [--out bench/results/NAME.json]
 
 float32: run with ``MJX_FINGER_X64=0`` (the JSON records the dtype).  ``bench/run_all.py``
@@ -715,11 +718,47 @@ def section_scaling(repeats: int, horizons=(0.5, 1.0, 2.0, 4.0), timesteps=(0.00
     return out
 
 
+def section_trainer(repeats: int, batch_sizes, reverse_sizes=()) -> dict:
+    """The trainer's real gradient (``python -m train``'s defaults: 1 s grasp, thesis CTRNN,
+    1 ms, fixed tendons, the ``jacobian`` rule through ``sim.rollout``'s converged constraint
+    solve) batched over ``batch_sizes`` parameter sets, against the C peer on the same model
+    and host (one thread); reverse mode (``sim.rollout(gradient="reverse")``) at
+    ``reverse_sizes`` beside it.  Written for the GPU (``scripts/gpu_run.sh``); runs anywhere."""
+    m, target, ctrl, p = grasp_problem(fixed_tendons=True)
+    peer = CPeer(m, target, ctrl)
+    t_peer = time_calls({"c_peer": lambda: peer.value_and_grad(p)[0]}, repeats=repeats)["c_peer"]
+    out = {"model": "fixed_tendons", "c_peer": t_peer, "c_peer_traj_per_s": 1.0 / t_peer["median_s"],
+           "jacobian": {}, "reverse": {}}
+    print(f"  C peer (fixed tendons, one thread) {out['c_peer_traj_per_s']:.2f} traj/s", flush=True)
+    _, g_peer = peer.value_and_grad(p)
+    for key, variant, sizes in (("jacobian", "jacobian", batch_sizes), ("reverse", "pipeline", reverse_sizes)):
+        for n in sizes:
+            pb = perturbed_params(p, n)
+            t0 = time.perf_counter()
+            bvg, chunk = batched_value_and_grad(m, target, ctrl, variant, n)
+            values, grads = block(bvg(pb))
+            compile_and_first_s = time.perf_counter() - t0
+            t = time_calls({"b": lambda: bvg(pb)}, repeats=repeats, warmup=0)["b"]
+            g0 = jax.tree_util.tree_map(lambda x: x[0], grads)
+            p0 = jax.tree_util.tree_map(lambda x: x[0], pb)
+            rel = tree_rel_err(peer.value_and_grad(p0)[1], g0) if n <= 4096 else None
+            out[key][str(n)] = {"median_s": t["median_s"], "compile_and_first_s": compile_and_first_s,
+                                "jacobian_chunk": chunk, "traj_per_s": n / t["median_s"],
+                                "vs_c_peer": (n / t["median_s"]) / out["c_peer_traj_per_s"],
+                                "grad_rel_err_vs_c_peer_lane0": rel,
+                                "finite": bool(np.all(np.isfinite(np.asarray(values))))}
+            print(f"  {key} N={n}: {n / t['median_s']:.1f} traj/s ({out[key][str(n)]['vs_c_peer']:.0f}x the C peer), "
+                  f"compile+first {compile_and_first_s:.1f} s, lane-0 gradient vs C peer {rel}", flush=True)
+    del g_peer
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sections", default="iteration,peer,scaling")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--batch-sizes", default="1,4,16,64")
+    ap.add_argument("--reverse-sizes", default="", help="trainer section: batch sizes for reverse mode too")
     ap.add_argument("--out", help="JSON file (default bench/results/gradient_<machine>.json)")
     ap.add_argument("--host-devices", type=int, default=1,
                     help="split XLA:CPU into N devices (set before JAX starts; the peer section then also "
@@ -753,6 +792,9 @@ def main(argv=None):
             res[s] = section_fixed(args.repeats, [int(x) for x in args.batch_sizes.split(",")])
         elif s == "solver":
             res[s] = section_solver(args.repeats)
+        elif s == "trainer":
+            res[s] = section_trainer(args.repeats, [int(x) for x in args.batch_sizes.split(",")],
+                                     [int(x) for x in args.reverse_sizes.split(",") if x])
         else:
             raise SystemExit(f"unknown section {s}")
         res[s]["section_wall_s"] = time.perf_counter() - t0

@@ -46,16 +46,19 @@ def main(argv=None) -> int:
                      "best_fingertip_rmse_mm": 1000 * m["fingertip_rmse_m"],
                      "median_fingertip_rmse_mm": 1000 * m["starts_fingertip_rmse_m"]["median"],
                      "devices": m["devices"], "device": m["device"], "backend": m["backend"],
+                     # throughput after compilation: starts x L-BFGS steps per second (each start runs
+                     # the --steps asked, --tol 0; a start whose line search fails stops earlier)
+                     "start_steps_per_s": k * m["steps"] / max(m["wall_s"] - m["compile_s"], 1e-9),
                      "command": " ".join(cmd[1:])})
-    print("| K | wall (s) | compile (s) | batched evaluations | best fingertip RMSE (mm) | median (mm) |")
-    print("|---|---|---|---|---|---|")
+        if args.json:  # after every K: a run cut short keeps what it measured
+            from mjx_finger.io_utils import write_json
+
+            write_json(args.json, rows)
+    print("| K | wall (s) | compile (s) | batched evaluations | starts x steps / s | best fingertip RMSE (mm) | median (mm) |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['starts']} | {r['wall_s']:.0f} | {r['compile_s']:.0f} | {r['batched_evaluations']} | "
-              f"{r['best_fingertip_rmse_mm']:.2f} | {r['median_fingertip_rmse_mm']:.2f} |")
-    if args.json:
-        from mjx_finger.io_utils import write_json
-
-        write_json(args.json, rows)
+              f"{r['start_steps_per_s']:.2f} | {r['best_fingertip_rmse_mm']:.2f} | {r['median_fingertip_rmse_mm']:.2f} |")
     return 0
 
 
