@@ -1,18 +1,17 @@
 #!/usr/bin/env bash
 # The GPU measurements, one stage per device-tool call (each call is capped at 10 minutes):
 #
-#   bash scripts/gpu_run.sh smoke_gradient   # the installed wheel from another folder (load, MJX
-#                                            # rollout, one training step, a GIF) + the trainer's
-#                                            # batched gradient vs the C peer on that host
-#   bash scripts/gpu_run.sh multistart       # python -m train step --seeds K, K = 1, 8, 64, 512
-#   bash scripts/gpu_run.sh policy           # policy training throughput (batch 16 and 512)
+#   bash scripts/gpu_run.sh first    # the installed wheel from another folder (load, MJX rollout,
+#                                    # one training step, a GIF); the trainer's batched gradient vs
+#                                    # the C peer on that host; python -m train step --seeds K, K = 1, 8, 64
+#   bash scripts/gpu_run.sh second   # policy training throughput (batch 512 and 16); K = 512
 #
 # Run from the repo root on the device machine with `.whl` (mujoco, mujoco-core, mujoco-studio,
 # mujoco-mjx, trimesh, glfw, pyopengl wheels for cp312) and `.gl` (EGL loader debs) carried; the
 # machine's own JAX (0.11.x, CUDA), optax, scipy, imageio, matplotlib are used.  Results land in
 # $OUT (one log per stage, JSON files), figures into docs/benchmarks.md and the closing notes.
 set -u
-stage=${1:?stage: smoke_gradient, multistart or policy}
+stage=${1:?stage: first or second}
 OUT=${OUT:-/tmp/gpu_out}
 mkdir -p "$OUT"
 REPO=$PWD
@@ -27,7 +26,7 @@ nvidia-smi -L
 python3 -c "import jax, jaxlib, mujoco; from mujoco import mjx; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, 'mujoco', mujoco.__version__, jax.devices())"
 
 case $stage in
-smoke_gradient)
+first)
   echo "== smoke: the wheel, installed outside the repo, used from another folder"
   rm -rf /tmp/wheel /tmp/pkg /tmp/elsewhere && mkdir -p /tmp/elsewhere
   python3 -m pip wheel -q --no-deps --no-build-isolation -w /tmp/wheel "$REPO" && \
@@ -41,7 +40,7 @@ import numpy as np
 t = np.linspace(0, 0.15, 16)
 open('flex.csv', 'a').write(''.join(f'{ti},{20*ti/0.15},{30*ti/0.15},{10*ti/0.15}\n' for ti in t))"
     t0=$(date +%s.%N)
-    timeout 200 python3 -c "
+    timeout 50 python3 -c "
 import time, numpy as np, jax, mjx_finger
 from mjx_finger.model import load_model, MODELS_DIR
 from mjx_finger.sim import rollout, to_mjx
@@ -50,9 +49,9 @@ m = load_model(); t0 = time.perf_counter()
 tr = rollout(to_mjx(m), jax.numpy.tile(jax.numpy.array([0, 0, 10.0, 0]), (200, 1)))
 print('MJX rollout on', jax.default_backend(), 'tip', np.asarray(tr.tip_xz_m[-1]).tolist(), f'{time.perf_counter()-t0:.1f} s incl. compile')
 " 2> smoke_stderr_1.txt
-    timeout 300 /tmp/pkg/bin/mjx-finger train custom --reference flex.csv --steps 1 --no-video --out /tmp/smoke_run --quiet 2> smoke_stderr_2.txt
+    timeout 100 /tmp/pkg/bin/mjx-finger train custom --reference flex.csv --steps 1 --no-video --out /tmp/smoke_run --quiet 2> smoke_stderr_2.txt
     python3 -c "import json; m = json.load(open('/tmp/smoke_run/metrics.json')); print('train: steps', m['steps'], 'fingertip_rmse_m', m['fingertip_rmse_m'], 'backend', m.get('backend'), 'wall_s', m.get('wall_s'))"
-    timeout 120 /tmp/pkg/bin/mjx-finger render /tmp/smoke_run/trajectory.npz --out "$OUT/smoke.gif" 2> smoke_stderr_3.txt
+    timeout 40 /tmp/pkg/bin/mjx-finger render /tmp/smoke_run/trajectory.npz --out "$OUT/smoke.gif" 2> smoke_stderr_3.txt
     ls -la "$OUT/smoke.gif"
     echo "smoke wall: $(python3 -c "import time; print(round(time.time() - $t0, 1))") s"
     echo "== stderr of the three commands (should hold no warp / fork noise):"
@@ -61,17 +60,17 @@ print('MJX rollout on', jax.default_backend(), 'tip', np.asarray(tr.tip_xz_m[-1]
       && echo "SMOKE: NOISE OR ERROR" || echo "SMOKE: quiet"
   )
   echo "== the trainer's batched gradient vs the C peer"
-  timeout 380 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,256,4096,16384 \
-    --reverse-sizes 4096 --repeats 3 --out "$OUT/gradient_trainer_gpu.json"
+  timeout 170 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,1024,8192 \
+    --repeats 3 --out "$OUT/gradient_trainer_gpu.json"
+  timeout 220 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
+    --starts 1,8,64 --steps 20 --json "$OUT/multistart_scaling_gpu.json"
   ;;
-multistart)
-  timeout 560 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
-    --starts 1,8,64,512 --steps 20 --json "$OUT/multistart_scaling_gpu.json"
-  ;;
-policy)
+second)
+  timeout 200 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
+    --starts 512 --steps 20 --json "$OUT/multistart_scaling_gpu_512.json"
   for b in 512 16; do
     steps=20; [ "$b" = 16 ] && steps=10
-    timeout 280 python3 -m train policy --out /tmp/policy_b$b --n-train 1024 --n-test 64 --bc-steps 300 \
+    timeout 170 python3 -m train policy --out /tmp/policy_b$b --n-train 1024 --n-test 64 --bc-steps 300 \
       --steps $steps --batch $b --window-steps 400 --checkpoint-every 100 --quiet
     cp /tmp/policy_b$b/metrics.json "$OUT/policy_b${b}_metrics.json" 2>/dev/null
   done

@@ -113,3 +113,42 @@ def test_pretraining_on_a_teacher_fits_its_forces():
     assert set(r) == set(ct.init()) and not np.allclose(r["W"], 1.0)
     tau = 0.01 + jax.nn.softplus(r["tau_raw"])
     assert (tau >= 0.02 - 1e-9).all() and (tau <= 1.0 + 1e-9).all()
+
+
+STUDY_OVER_DEVICES = r"""
+import json, sys
+from mjx_finger.train.study import load_study, run_study
+study = load_study(sys.argv[1])
+options = dict(task="grasp", steps=2, dt_s=0.02, progress=False, optimizer="adam", cache_dir=sys.argv[3])
+split = run_study(study, sys.argv[2] + "/split", devices=2, **options)
+one = run_study(study, sys.argv[2] + "/one", vmap=True, **options)
+print(json.dumps({k: [[v["name"], v["final_loss"]] for v in r["variants"]] for k, r in (("split", split), ("one", one))}))
+"""
+
+
+def test_study_splits_its_batch_over_two_devices(tmp_path):
+    """``study --devices 2``: three variants (one padding lane) over two host devices give the
+    numbers of the same vmapped batch on one device."""
+    study_file = tmp_path / "s.json"
+    study_file.write_text(json.dumps({"name": "s", "variants": [
+        {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]},
+        {"name": "IO cut", "surgery": [{"op": "cut", "tendon": "IO"}]}]}))
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", STUDY_OVER_DEVICES, str(study_file), str(tmp_path), JAX_CACHE_DIR],
+                          cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [n for n, _ in res["split"]] == ["intact", "FS cut", "IO cut"]
+    assert all(np.isfinite(v) for _, v in res["split"])
+    for (_, a), (_, b) in zip(res["split"], res["one"]):
+        assert a == pytest.approx(b, rel=1e-9)
+    assert res["split"][0][1] != res["split"][1][1]  # the variants differ (not one lane copied)
+    m = json.loads((tmp_path / "split" / "intact" / "metrics.json").read_text())
+    assert len(m["batched_with"]) == 3
+
+
+def test_study_devices_needs_the_vmapped_batch(tmp_path):
+    from mjx_finger.train.study import run_study
+
+    with pytest.raises(ValueError, match="cannot be combined with --sequential or --no-vmap"):
+        run_study({"name": "s", "variants": []}, tmp_path, task="grasp", devices=2, vmap=False)

@@ -193,10 +193,13 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
               video: bool = False, progress: bool = True, sequential: bool = False, reuse: bool = False,
               cache_dir: str | None = None, optimizer: str = "lbfgs", vmap: bool | None = None,
               resume: bool = False, checkpoint_every: int | None = None,
-              linesearch_steps: int | None = None, fixed_tendons: bool = True) -> dict:
+              linesearch_steps: int | None = None, fixed_tendons: bool = True,
+              devices: int | None = None) -> dict:
     """Train every variant of ``study`` (from :func:`load_study`), write the tables and the
     chart into ``out``; return the ``study.json`` content.  ``fixed_tendons``: as in
     ``train.loop.TrainConfig`` (each variant's constant-arm tendons as fixed tendons).
+    ``devices``: split each vmapped batch of variants over this many devices
+    (``mjx_finger.parallel``'s mesh; None or 1: one device); implies ``vmap``.
 
     SIGINT/SIGTERM saves the running variant (or batch of variants) and raises
     :class:`StudyInterrupted`; ``resume=True`` then reuses the finished variants and
@@ -209,6 +212,11 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
 
     out = pathlib.Path(out)
     t0 = time.perf_counter()
+    if devices is not None and devices > 1:
+        if sequential or vmap is False:
+            raise ValueError(f"devices={devices} splits the vmapped batch of variants over devices; "
+                             "it cannot be combined with --sequential or --no-vmap")
+        vmap = True
     if vmap is None:  # see docs/surgery.md: on a CPU the vmapped line search waits for its slowest lane
         vmap = jax.default_backend() != "cpu"
     steps = steps if steps is not None else study.get("steps") or DEFAULT_STEPS
@@ -246,7 +254,8 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
             print(f"training {how}: {names}", flush=True)
         if len(g) > 1:
             batch = train_batched([configs[i] for i in g], progress=progress, label=f"{len(g)} variants",
-                                  setups=[built[i] for i in g], vmap=vmap, checkpoint_dir=out, resume=resume)
+                                  setups=[built[i] for i in g], vmap=vmap, checkpoint_dir=out, resume=resume,
+                                  devices=devices)
             for i, m in zip(g, batch):
                 metrics[i] = m
         else:
@@ -325,6 +334,9 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     how.add_argument("--no-vmap", dest="vmap", action="store_const", const=False,
                      help="same-structure variants share one compiled single-variant step, called variant by "
                           "variant (default on CPU: no variant waits for the slowest line search)")
+    ap.add_argument("--devices", type=int, default=None,
+                    help="split each vmapped batch of variants over this many devices (GPUs, or XLA:CPU "
+                         "host devices with XLA_FLAGS=--xla_force_host_platform_device_count=N); implies --vmap")
     ap.add_argument("--reuse", action="store_true", help="reuse finished variant folders of the same configuration")
     ap.add_argument("--resume", action="store_true",
                     help="continue an interrupted study in --out: reuse finished variants, continue the others "
@@ -348,7 +360,7 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
                            progress=not args.quiet, sequential=args.sequential, reuse=args.reuse,
                            cache_dir=args.cache_dir, optimizer=args.optimizer, vmap=args.vmap, resume=args.resume,
                            checkpoint_every=args.checkpoint_every, linesearch_steps=args.linesearch_steps,
-                           fixed_tendons=args.fixed_tendons)
+                           fixed_tendons=args.fixed_tendons, devices=args.devices)
     except StudyInterrupted as err:
         print(f"interrupted: {err}. Continue with the same command and --resume.", flush=True)
         return 130

@@ -71,7 +71,7 @@ def _same_task(a, b) -> bool:
             and dataclasses.replace(a.config, out="", surgery=()) == dataclasses.replace(b.config, out="", surgery=()))
 
 
-def make_batched_update(setups, vmap: bool = True):
+def make_batched_update(setups, vmap: bool = True, devices: int | None = None):
     """One jitted optimiser step for a batch of same-structure variants.
 
     Returns ``(update, varying)``: ``update(params[B], opt_state[B], varying, reflex[B], weight[T],
@@ -82,7 +82,9 @@ def make_batched_update(setups, vmap: bool = True):
     ``vmap=True``: one ``jax.vmap``-ed step over the batch (every lane waits for the
     slowest line search).  ``vmap=False``: one jitted single-variant step, compiled once
     and called lane by lane (the model's differing fields are arguments, so it does not
-    recompile); lanes not ``active`` are skipped.
+    recompile); lanes not ``active`` are skipped.  ``devices`` > 1: the vmapped step is a
+    plain ``jax.jit`` (no stored trace: an exported trace is for one device), run on inputs
+    sharded over the devices.
     """
     import jax
     import jax.numpy as jnp
@@ -108,6 +110,8 @@ def make_batched_update(setups, vmap: bool = True):
 
     def stored(fn, kind):
         """jit, with the trace stored in the compilation cache folder (train/traced.py)."""
+        if devices is not None and devices > 1:
+            return jax.jit(fn)
         return LazyCachedJit(fn, name=f"study-{kind}-{s0.config.task}", cache_dir=s0.config.cache_dir,
                              description={"base": trace_description(s0.config), "varying": varying_idx})
 
@@ -176,6 +180,21 @@ def make_batched_update(setups, vmap: bool = True):
     return update, varying
 
 
+def _lane_placement(devices: int | None, n_lanes: int):
+    """``(place, unpad)``: ``place(tree)`` splits the lanes (leading axis) over ``devices``
+    devices, padded to a multiple of them (identity for None / 1); ``unpad(tree)`` drops
+    the padding lanes again (for checkpoints, which hold the ``n_lanes`` real lanes)."""
+    import jax
+
+    if devices is None or devices == 1:
+        return (lambda tree: tree), (lambda tree: tree)
+    from mjx_finger.parallel import device_mesh, shard
+
+    mesh = device_mesh(devices)
+    return ((lambda tree: shard(tree, mesh)[0]),
+            (lambda tree: jax.tree_util.tree_map(lambda x: x[:n_lanes], tree)))
+
+
 class StudyInterrupted(KeyboardInterrupt):
     """SIGINT/SIGTERM stopped the study; its state is saved, ``--resume`` continues it."""
 
@@ -187,7 +206,8 @@ def group_checkpoint_name(configs) -> str:
 
 
 def train_batched(configs, progress: bool = True, label: str = "batch", setups=None,
-                  vmap: bool = True, checkpoint_dir=None, resume: bool = False) -> list[dict]:
+                  vmap: bool = True, checkpoint_dir=None, resume: bool = False,
+                  devices: int | None = None) -> list[dict]:
     """Train same-structure variants together (one compiled, vmapped step); write each
     variant's run folder exactly as ``train.loop.train`` does; return the metrics, each
     with ``batched_with`` (the batch's run folders) added.
@@ -212,7 +232,9 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
     for c in configs:
         pathlib.Path(c.out).mkdir(parents=True, exist_ok=True)
     B = len(setups)
-    update, fields = make_batched_update(setups, vmap=vmap)
+    if devices is not None and devices > 1 and not vmap:
+        raise ValueError("devices > 1 splits the vmapped batch; use vmap=True")
+    update, fields = make_batched_update(setups, vmap=vmap, devices=devices)
     stack = lambda trees: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)  # noqa: E731
     take = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)  # noqa: E731
     reflex = None if setups[0].reflex is None else stack([s.reflex for s in setups])
@@ -246,13 +268,17 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
         best = [(math.inf, take(params, i)) for i in range(B)]
         active, failure = np.ones(B, dtype=bool), [None] * B
         init_rmse = [float(fingertip_rmse_m(loop.score(s, p)[1], s.task.target)) for s, p in zip(setups, params0)]
+    place, unpad = _lane_placement(devices, B)
+    params, opt_state, fields = place(params), place(opt_state), place(fields)
+    reflex = None if reflex is None else place(reflex)
     t_start = time.perf_counter()
 
     def checkpoint(step):
         if ckpt_dir is None:
             return
         loop.save_checkpoint(ckpt_dir, {
-            "configs": as_dicts, "step": step, "params": params, "opt_state": opt_state, "losses": losses,
+            "configs": as_dicts, "step": step, "params": unpad(params), "opt_state": unpad(opt_state),
+            "losses": losses,
             "best_loss": [b[0] for b in best], "best_params": stack([b[1] for b in best]), "active": active,
             "failure": failure, "init_rmse": init_rmse, "compile_s": compile_s,
             "wall_s": wall_before + time.perf_counter() - t_start}, ckpt_name)
@@ -273,16 +299,18 @@ def train_batched(configs, progress: bool = True, label: str = "batch", setups=N
                 opt_state = opt_init(params)
                 best = [(math.inf, take(params, i)) for i in range(B)]
             t0 = time.perf_counter()
+            lanes_active = np.concatenate([active, np.zeros(len(jax.tree_util.tree_leaves(params)[0]) - B, bool)])
             new_params, new_state, loss, gnorm = update(params, opt_state, fields, reflex, stage_weight(stage),
-                                                        active=active.copy())
-            loss, gnorm = np.asarray(loss), np.asarray(gnorm)
+                                                        active=lanes_active.copy())
+            loss, gnorm = np.asarray(loss)[:B], np.asarray(gnorm)[:B]
             if compile_s is None:
                 compile_s = time.perf_counter() - t0
             # the losses belong to the params before this update
             record_lane_losses(loss, gnorm, step, active, losses, best, failure, lambda i: take(params, i))
             # lanes that are done keep their parameters (the batch still computes them)
-            params = where_lanes(active, new_params, params)
-            opt_state = where_lanes(active, new_state, opt_state)
+            lanes_active[:B] = active
+            params = where_lanes(lanes_active, new_params, params)
+            opt_state = where_lanes(lanes_active, new_state, opt_state)
             last_stage = stage == cfg.curriculum_stages - 1
             for i in np.nonzero(active)[0]:
                 if last_stage and (losses[i][-1] <= cfg.tol or stalled(losses[i], stall_rtol)):
