@@ -178,7 +178,8 @@ class PhaseCTRNN:
     ``b, h0, tau_raw [n]``, ``A1 [n_hidden, n + p]``, ``c1 [n_hidden]``, ``A2 [4, n_hidden]``,
     ``c2 [4]``; ``tau = TAU_MIN_S + softplus(tau_raw)`` s): no per-step table.  ``init(key)``
     is a random start (scaled Gaussian weights, tau log-uniform in 0.02 .. 0.2 s, the
-    forces near ``init_force_n``); ``random_init`` is the same.
+    forces near ``init_force_n``); ``random_init`` (the multi-start's other starts) also draws
+    each tendon's starting force level.
     """
 
     n_steps: int
@@ -220,8 +221,16 @@ class PhaseCTRNN:
             "c2": jnp.full(4, float(np.log(q / (1 - q)))),
         }
 
-    def random_init(self, key):
-        return self.init(key)
+    def random_init(self, key, force_range_n: tuple[float, float] = (1.0, 12.0)):
+        """A random start as :meth:`init`, but each tendon's starting force level drawn
+        log-uniformly from ``force_range_n`` (N) instead of ``init_force_n`` for all four:
+        starts that begin with different tendons dominant begin in different postures
+        (e.g. the FP ahead: the DIP flexed), so a multi-start covers more than one branch."""
+        k_init, k_level = jax.random.split(key)
+        params = self.init(k_init)
+        lo, hi = (np.log(f / self.max_force_n) for f in force_range_n)
+        q = jnp.exp(jax.random.uniform(k_level, (4,), minval=lo, maxval=hi))
+        return {**params, "c2": jnp.log(q / (1 - q))}
 
     def forces(self, params):
         tau = TAU_MIN_S + jax.nn.softplus(params["tau_raw"])

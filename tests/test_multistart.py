@@ -92,6 +92,11 @@ def test_neural_controller_is_a_network_the_gradient_reaches():
     grads = jax.grad(lambda q: jnp.sum(ctrl.forces(q)[:, 2] * jnp.linspace(-1, 1, 200)))(p)
     for name, g in grads.items():  # every weight moves the forces
         assert float(jnp.abs(g).max()) > 1e-9, name
+    # the multi-start's random starts draw each tendon's starting level (log-uniform 1-12 N)
+    levels = np.array([np.asarray(ctrl.forces(ctrl.random_init(jax.random.PRNGKey(k))))[0] for k in range(12)])
+    assert set(ctrl.random_init(jax.random.PRNGKey(0))) == set(p)
+    assert levels.min() > 0.5 and levels.max() < 16.0 and levels.max() > 6.0
+    assert np.std(levels[:, 2]) > 1.0 and np.std(levels[:, 3]) > 1.0  # different tendons lead in different starts
 
 
 def test_pretraining_on_a_teacher_fits_its_forces():
