@@ -49,7 +49,7 @@ m = load_model(); t0 = time.perf_counter()
 tr = rollout(to_mjx(m), jax.numpy.tile(jax.numpy.array([0, 0, 10.0, 0]), (200, 1)))
 print('MJX rollout on', jax.default_backend(), 'tip', np.asarray(tr.tip_xz_m[-1]).tolist(), f'{time.perf_counter()-t0:.1f} s incl. compile')
 " 2> smoke_stderr_1.txt
-    timeout 100 /tmp/pkg/bin/mjx-finger train custom --reference flex.csv --steps 1 --no-video --out /tmp/smoke_run --quiet 2> smoke_stderr_2.txt
+    timeout 90 /tmp/pkg/bin/mjx-finger train custom --reference flex.csv --steps 1 --no-video --out /tmp/smoke_run --quiet 2> smoke_stderr_2.txt
     python3 -c "import json; m = json.load(open('/tmp/smoke_run/metrics.json')); print('train: steps', m['steps'], 'fingertip_rmse_m', m['fingertip_rmse_m'], 'backend', m.get('backend'), 'wall_s', m.get('wall_s'))"
     timeout 40 /tmp/pkg/bin/mjx-finger render /tmp/smoke_run/trajectory.npz --out "$OUT/smoke.gif" 2> smoke_stderr_3.txt
     ls -la "$OUT/smoke.gif"
@@ -60,9 +60,9 @@ print('MJX rollout on', jax.default_backend(), 'tip', np.asarray(tr.tip_xz_m[-1]
       && echo "SMOKE: NOISE OR ERROR" || echo "SMOKE: quiet"
   )
   echo "== the trainer's batched gradient vs the C peer"
-  timeout 170 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,1024,8192 \
+  timeout 130 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,4096 \
     --repeats 3 --out "$OUT/gradient_trainer_gpu.json"
-  timeout 220 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
+  timeout 230 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
     --starts 1,8,64 --steps 20 --json "$OUT/multistart_scaling_gpu.json"
   ;;
 second)
