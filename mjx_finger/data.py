@@ -166,6 +166,39 @@ def load_recordings(root, names=TRAJECTORIES) -> dict[str, Recording]:
     return {n: load_recording(root / n) for n in names}
 
 
+RECORDING_FILES = tuple(f"_{t}.csv" for t in MEASURED_TENDONS) + ("_xz.csv",)
+"""A recording folder ``<name>/`` holds ``<name>`` + each of these suffixes."""
+
+
+def discover_recordings(root) -> list[str]:
+    """Names of the recording folders in ``root``: every subfolder ``<name>/`` that holds
+    ``<name>_ED.csv``, ``<name>_FP.csv``, ``<name>_IO.csv`` and ``<name>_xz.csv``, sorted.
+
+    Other subfolders (``IPJ_coupling/``, the coupling experiment) and files are ignored.
+
+    Raises:
+      DataError: ``root`` is not a folder; a subfolder holds some of the four files but not
+        all (the message names the missing ones); or ``root`` holds no recording folder.
+    """
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        raise DataError(f"data folder not found: {root} (expected a folder of recording folders <name>/)")
+    names = []
+    for sub in sorted(p for p in root.iterdir() if p.is_dir()):
+        present = [s for s in RECORDING_FILES if (sub / f"{sub.name}{s}").is_file()]
+        if len(present) == len(RECORDING_FILES):
+            names.append(sub.name)
+        elif present:
+            missing = [f"{sub.name}{s}" for s in RECORDING_FILES if s not in present]
+            raise DataError(f"{sub}: an incomplete recording folder, missing {missing}; a recording folder "
+                            f"<name>/ must hold " + ", ".join(f"<name>{s}" for s in RECORDING_FILES))
+    if not names:
+        raise DataError(f"{root}: no recording folder found; a recording is a subfolder <name>/ holding "
+                        + ", ".join(f"<name>{s}" for s in RECORDING_FILES)
+                        + " (the thesis' format, ../shared/physical/README.md)")
+    return names
+
+
 def load_ipj_coupling(path) -> np.ndarray:
     """``IPJ_coupling/ipj_coupling.csv`` -> ``[N, 2]`` (PIP, DIP) flexion in degrees.
 

@@ -18,6 +18,9 @@ one job each (pure functions over pytrees in the core):
 * :mod:`.adam`: :func:`fit` (optax Adam on the raw values).
 * :mod:`.scoring`: C-MuJoCo scores of a compiled model.
 * :mod:`.cli`: ``python -m mjx_finger.sysid --data ../shared/physical --out DIR [--loo]``.
+* :mod:`.report`: ``python -m mjx_finger.sysid.report --data FOLDER --out DIR`` (or
+  ``python -m mjx_finger.sysid --report ...``): the least-squares fit on every recording of a folder,
+  leave-one-out, and ``report.md`` with plots and the parameter table.
 
 The names below are re-exported so ``from mjx_finger import sysid as S; S.fit(...)`` works.
 """

@@ -1,4 +1,9 @@
-"""``python -m mjx_finger.sysid``: identify the finger from recordings, write the params, MJCF and summary."""
+"""``python -m mjx_finger.sysid``: identify the finger from recordings, write the params, MJCF and summary.
+
+``python -m mjx_finger.sysid --report --data FOLDER --out DIR [report options]`` runs
+:mod:`mjx_finger.sysid.report` instead (dispatched by :func:`mjx_finger.sysid.__main__.main`) (round 2's least-squares fit of the shipped free set on every
+recording in ``FOLDER``, leave-one-out, and a ``report.md`` a person reads); without ``--report``
+this is round 1's Adam fit over grasp, 0PIP and 0MCP (JSON only)."""
 
 from __future__ import annotations
 
@@ -20,8 +25,17 @@ from mjx_finger.sysid.scoring import ipj_score, score
 
 DESCRIPTION = "Identify the finger model from the physical finger's recordings, by gradient descent through MJX."
 
+REPORT_EPILOG = ("For a report a person reads (any number of recordings, the shipped least-squares set, "
+                 "leave-one-out, report.md with plots and the parameter table): add --report, e.g. "
+                 "`python -m mjx_finger.sysid --report --data FOLDER --out DIR`; `--report --help` lists its "
+                 "options (the same as `python -m mjx_finger.sysid.report`).")
+
+
 def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=DESCRIPTION)
+    ap = argparse.ArgumentParser(prog=prog, description=DESCRIPTION, epilog=REPORT_EPILOG)
+    ap.add_argument("--report", action="store_true",
+                    help="write the identification report (mjx_finger.sysid.report) instead of round 1's Adam fit "
+                         "(`python -m mjx_finger.sysid` and `mjx-finger sysid` hand it over)")
     ap.add_argument("--data", required=True, help="folder holding grasp/, 0PIP/, 0MCP/, IPJ_coupling/")
     ap.add_argument("--out", required=True, help="output folder (params, MJCF, fit history)")
     ap.add_argument("--steps", type=int, default=FitConfig.steps)
@@ -46,6 +60,10 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
     ap.add_argument("--freeze", default="", help="comma-separated parameter names held at their start value")
     ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
     args = ap.parse_args(argv)
+    if args.report:  # the package imports this module, so the report (which imports the package) is
+        # dispatched by mjx_finger.sysid.__main__.main, not from here (scripts/check_import_cycles.py)
+        ap.error("--report: call mjx_finger.sysid.__main__.main or mjx_finger.sysid.report.main "
+                 "(`python -m mjx_finger.sysid --report ...` does)")
     if args.steps < 1 or args.n_sub < 1:
         ap.error("--steps and --n-sub must be >= 1")
     enable_compilation_cache(args.cache_dir)

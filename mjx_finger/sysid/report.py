@@ -1,0 +1,303 @@
+"""The identification report: fit a free set on every recording of a folder, and show it to a person.
+
+``python -m mjx_finger.sysid.report --data FOLDER --out DIR [--free-set b_per_joint] [--ridge 1e-4]
+[--iters 12] [--loo-iters 6] [--no-loo] [--cache-dir DIR]``
+
+The recordings are every subfolder of ``FOLDER`` in the thesis' format
+(:func:`mjx_finger.data.discover_recordings`: any names, any number >= 1), plus the IPJ curve
+if ``FOLDER/IPJ_coupling/`` exists.  One Levenberg-Marquardt fit of the free set on all of them
+(:func:`mjx_finger.sysid.lm.fit_lm`), and, unless ``--no-loo`` (and with >= 2 recordings), one
+leave-one-recording-out fit per recording.  Every error is the C replay's time-free path error
+(:func:`mjx_finger.data.path_errors`, ``path_rmse_m``) of a written parameter file, as the
+selection (:mod:`mjx_finger.sysid.selection`) scores.  The defaults are the shipped set's options
+(``models/identified_params_path.json``'s meta).  Writes into ``DIR``: ``report.md``,
+``path_<name>.png`` per recording (measured vs simulated fingertip, x-z), ``loss.png`` (the LM
+objective per iteration, each fit), ``report.json`` (the numbers), ``identified_params.json`` +
+``finger_identified.xml`` (the fit on all) and ``loo_<name>/identified_params.json`` (each fold).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import shlex
+import sys
+import time
+
+import numpy as np
+
+from mjx_finger.sysid import freeset as F
+from mjx_finger.sysid.lm import REC_NORMS, LMConfig
+
+SHIPPED_PARAMS = "identified_params_path.json"
+"""The shipped set's parameter file (in ``models/``): its meta gives the report's default options."""
+
+
+def shipped_options() -> dict:
+    """``{free_set, reg_weight, ipj_weight, rec_norm, n_sub}`` of the shipped set (its file's meta)."""
+    from mjx_finger.model import MODELS_DIR
+
+    meta = json.loads((MODELS_DIR / SHIPPED_PARAMS).read_text())["meta"]
+    return {k: meta[k] for k in ("free_set", "reg_weight", "ipj_weight", "rec_norm", "n_sub")}
+
+
+def thesis_model(n_sub: int):
+    """The identification's model with the thesis' values (moved into the box), compiled (C MuJoCo)."""
+    from mjx_finger.identified import build_spec
+    from mjx_finger.spec_edit import compile_spec
+
+    return compile_spec(build_spec({k: np.asarray(v) for k, v in F.full_dict(F.thesis_in_box()).items()}, n_sub=n_sub))
+
+
+def replay_paths(m, recs) -> dict:
+    """``{name: (tip_xz_m [N, 2] simulated at the data rows, path_rmse_m)}``: C replay of ``m``."""
+    from mjx_finger.replay import replay
+
+    out = {}
+    for name, rec in recs.items():
+        r = replay(m, rec)
+        out[name] = (r["tip_xz_m"], float(r["errors"]["path_rmse_m"]))
+    return out
+
+
+def plot_paths(path, rec, sims: dict) -> None:
+    """One recording's measured points and simulated fingertip paths (x-z, mm) into ``path`` (PNG).
+
+    ``sims``: ``{label: (tip_xz_m [N, 2], path_rmse_m)}``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjx_finger.io_utils import atomic_path
+
+    fig, ax = plt.subplots(figsize=(6, 5))
+    ax.plot(rec.tip_xz_m[:, 0] * 1e3, rec.tip_xz_m[:, 1] * 1e3, "k.", ms=3, label="measured")
+    for label, (tip, err) in sims.items():
+        ax.plot(tip[:, 0] * 1e3, tip[:, 1] * 1e3, "-", lw=1.5, label=f"{label} ({err * 1e3:.1f} mm)")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{rec.name}: fingertip path (time-free path error)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+
+
+def plot_loss(path, histories: dict) -> None:
+    """The LM objective (``0.5 sum r^2``) per iteration of each fit (``{label: [{iter, objective}]}``) into ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjx_finger.io_utils import atomic_path
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, hist in histories.items():
+        ax.semilogy([h["iter"] for h in hist], [h["objective"] for h in hist], "o-", ms=3, label=label)
+    ax.set_xlabel("LM iteration")
+    ax.set_ylabel("objective 0.5 sum r^2")
+    ax.set_title("Levenberg-Marquardt objective")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def markdown(rep: dict) -> str:
+    """``report.md`` from ``report.json``'s dict."""
+    o = rep["options"]
+    names = rep["recordings"]
+    lines = [f"# Identification report: {o['free_set']}", "",
+             f"Command: `{rep['command']}`", "",
+             f"Fitted the free set **{o['free_set']}** ({rep['free_set_doc']}; {len(rep['parameters'])} values) "
+             f"with Levenberg-Marquardt (`mujoco.minimize.least_squares`, MJX forward-mode Jacobian) on "
+             f"{len(names)} recording(s) from `{rep['data']}`: {', '.join(names)}"
+             + (" + the IPJ coupling curve" if rep["ipj"] else " (no IPJ_coupling/ folder: no IPJ curve)")
+             + f".  Ridge {o['reg_weight']:g} toward the thesis' values, recording weights `{o['rec_norm']}`, "
+               f"IPJ weight {o['ipj_weight']:g}, {o['iters']} LM iterations (fit on all), "
+             + (f"{o['loo_iters']} per leave-one-out fit." if rep["loo"] else "no leave-one-out fits.")
+             + f"  Wall time {rep['wall_s']['total']:.0f} s.", "",
+             "## Path error per recording", "",
+             "Time-free fingertip path error (`data.path_errors`, `path_rmse_m`), C MuJoCo replay of the "
+             "written parameter files, mm.  *Thesis* = the thesis' values in the identification model; "
+             "*fitted* = the fit on every recording; *held out* = the fit on the other recordings.", "",
+             "| recording | rows | thesis (mm) | fitted (mm) | held out (mm) | plot |", "|---|---|---|---|---|---|"]
+    for n in names:
+        e = rep["path_rmse_m"]
+        ho = f"{e['held_out'][n] * 1e3:.1f}" if n in e.get("held_out", {}) else "-"
+        lines.append(f"| {n} | {rep['rows'][n]} | {e['thesis'][n] * 1e3:.1f} | {e['fitted'][n] * 1e3:.1f} | {ho} | "
+                     f"[path_{n}.png](path_{n}.png) |")
+    if rep["ipj"]:
+        lines += ["", f"IPJ coupling RMS DIP error (C replay): thesis values {rep['ipj_rms_deg']['thesis']:.2f} deg, "
+                      f"fitted {rep['ipj_rms_deg']['fitted']:.2f} deg."]
+    lines += [""] + [f"![{n}](path_{n}.png)" for n in names]
+    lines += ["", "## Parameters", "",
+              "95 % intervals from the LM Jacobian at the optimum (`sysid/uncertainty.py`: linearised "
+              "`s^2 (J^T J)^-1`; the path samples are correlated, so they are lower bounds).", "",
+              "| parameter | fitted | 95 % interval | thesis | bounds | unit |", "|---|---|---|---|---|---|"]
+    for p in rep["parameters"]:
+        lines.append(f"| {p['label']} | {_fmt(p['value'])} | {_fmt(p['lo95'])} .. {_fmt(p['hi95'])} | "
+                     f"{_fmt(p['thesis'])} | {_fmt(p['bounds'][0])} .. {_fmt(p['bounds'][1])} | {p['unit']} |")
+    lines += ["", "## Unidentifiable directions", ""]
+    weak = rep["uncertainty"]["unidentified"]
+    if weak:
+        lines.append(f"Directions whose width-scaled singular value is below {rep['uncertainty']['rel_tol']:g} "
+                     "of the largest (the recordings do not pin them down):")
+        lines += [""] + [f"- {w['singular_value_rel']:.2e}: " + ", ".join(f"{k} {v:+.3f}" for k, v in w["direction"].items())
+                         for w in weak]
+    else:
+        lines.append(f"None (every width-scaled singular value is above {rep['uncertainty']['rel_tol']:g} of the largest: "
+                     + ", ".join(f"{s:.2e}" for s in rep["uncertainty"]["singular_values_rel"]) + ").")
+    lines += ["", "## Loss curve", "", "The LM objective (`mujoco.minimize`'s `0.5 sum r^2` of the weighted path residuals, IPJ rows and "
+              "ridge rows) per iteration, each fit:",
+              "", "![loss](loss.png)", "", "## Files", "",
+              "`identified_params.json`, `finger_identified.xml` (the fit on all; `python -m mjx_finger.replay DATA/<name> "
+              "--params identified_params.json` reproduces the fitted column), `loo_<name>/identified_params.json` "
+              "(each fold), `report.json` (these numbers).", ""]
+    return "\n".join(lines)
+
+
+def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: float, rec_norm: str, n_sub: int,
+                 iters: int, loo_iters: int, loo: bool, command: str = "", log=print) -> dict:
+    """Fit, score, plot and write the report into ``out``; returns ``report.json``'s dict.
+
+    ``data``: a folder of recordings (+ optional ``IPJ_coupling/``); the fit's options as in
+    :class:`~mjx_finger.sysid.lm.LMConfig`.  Raises :class:`mjx_finger.data.DataError` for a folder
+    without recordings."""
+    from mjx_finger import data as D
+    from mjx_finger.identified import PARAM_SPECS, load_identified_model, write_identified
+    from mjx_finger.io_utils import atomic_path, write_json
+    from mjx_finger.sysid.lm import compile_recordings, fit_lm
+    from mjx_finger.sysid.mjx_model import Problem
+    from mjx_finger.sysid.scoring import ipj_score
+    from mjx_finger.sysid.uncertainty import intervals
+
+    data, out = pathlib.Path(data), pathlib.Path(out)
+    fs = F.CANDIDATES[free_set]
+    t0 = time.time()
+    names = D.discover_recordings(data)
+    recs = D.load_recordings(data, names)
+    ipj = D.load_ipj_coupling(data / "IPJ_coupling") if (data / "IPJ_coupling").is_dir() else None
+    loo = loo and len(names) >= 2
+    cfg = LMConfig(max_iter=iters, reg_weight=reg_weight, ipj_weight=ipj_weight, rec_norm=rec_norm, n_sub=n_sub)
+    log(f"{len(names)} recording(s) {names}" + (" + IPJ curve" if ipj is not None else "") + "; compiling ...")
+    compiled = compile_recordings(Problem(), recs, ipj, cfg)
+    compiled.residual(F.thesis_in_box())
+    t_compile = time.time() - t0
+    meta = {"free_set": fs.name, "free": fs.labels(), "reg_weight": reg_weight, "ipj_weight": ipj_weight,
+            "rec_norm": rec_norm, "metric": "path", "data": str(data), "start": "thesis values (in the box)",
+            "solver": "mujoco.minimize.least_squares (LM, box bounds), MJX jacfwd"}
+
+    res = fit_lm(compiled, fs, cfg, log=lambda *_: None)
+    write_identified(res["params"], out / "identified_params.json", out / "finger_identified.xml", n_sub=n_sub,
+                     meta={**meta, "fit_on": names, "lm_iterations": res["iterations"], "wall_s": res["wall_s"]})
+    m_fit = load_identified_model(out / "identified_params.json")
+    fitted = replay_paths(m_fit, recs)
+    log("fit on all: " + ", ".join(f"{n} {fitted[n][1] * 1e3:.1f} mm" for n in names)
+        + f" ({res['iterations']} LM iterations, {res['wall_s']:.0f} s)")
+    histories = {"fit on all": res["history"]}
+    held, folds = {}, {}
+    for h in names if loo else []:
+        fcfg = LMConfig(**{**cfg.__dict__, "max_iter": loo_iters})
+        fres = fit_lm(compiled, fs, fcfg, fit_on=[n for n in names if n != h], log=lambda *_: None)
+        fpath = out / f"loo_{h}" / "identified_params.json"
+        write_identified(fres["params"], fpath, n_sub=n_sub, meta={
+            **meta, "fit_on": fres["fit_on"], "held_out": h, "lm_iterations": fres["iterations"],
+            "held_out_path_rmse_m_mjx": fres["path_rmse_m"][h]})
+        held[h] = replay_paths(load_identified_model(fpath), {h: recs[h]})[h]
+        histories[f"held out {h}"] = fres["history"]
+        folds[h] = {"params_file": str(fpath), "held_out_m_c": held[h][1], "held_out_m_mjx": fres["path_rmse_m"][h],
+                    "wall_s": fres["wall_s"], "lm_iterations": fres["iterations"]}
+        log(f"fit without {h}: held out {held[h][1] * 1e3:.1f} mm ({fres['iterations']} LM iterations, "
+            f"{fres['wall_s']:.0f} s)")
+    thesis = replay_paths(thesis_model(n_sub), recs)
+
+    unc = intervals(res["x"], res["jacobian"], res["residual"], res["n_data_residuals"], res["labels"], fs.widths())
+    thesis_full, lo_full, hi_full = F.full_vector(F.thesis_values()), *F.box(0.0)
+    a = fs.matrix()
+    params = []
+    for g, p in enumerate(unc["params"]):
+        key = fs.groups[g][0]
+        sel = a[:, g] > 0
+        lo, hi = float(lo_full[sel].max()), float(hi_full[sel].min())
+        params.append({**p, "lo95": max(p["lo95"], lo), "hi95": min(p["hi95"], hi),  # clipped at the bounds
+                       "thesis": float(np.mean(thesis_full[sel])), "bounds": [lo, hi], "unit": PARAM_SPECS[key].unit})
+
+    for n in names:
+        sims = {"thesis values": thesis[n], "fit on all": fitted[n]}
+        if n in held:
+            sims["held out (fit on the others)"] = held[n]
+        plot_paths(out / f"path_{n}.png", recs[n], sims)
+    plot_loss(out / "loss.png", histories)
+    rep = {"command": command, "data": str(data), "recordings": names, "rows": {n: recs[n].n for n in names},
+           "ipj": ipj is not None, "loo": loo, "free_set_doc": fs.doc,
+           "options": {"free_set": free_set, "reg_weight": reg_weight, "ipj_weight": ipj_weight, "rec_norm": rec_norm,
+                       "n_sub": n_sub, "iters": iters, "loo_iters": loo_iters},
+           "path_rmse_m": {"thesis": {n: thesis[n][1] for n in names}, "fitted": {n: fitted[n][1] for n in names},
+                           "fitted_mjx": res["path_rmse_m"], "held_out": {n: held[n][1] for n in held}},
+           "parameters": params, "uncertainty": {k: v for k, v in unc.items() if k != "params"},
+           "loss_history": histories, "folds": folds,
+           "ipj_rms_deg": ({"thesis": ipj_score(thesis_model(n_sub), ipj, compiled.batch.n_steps),
+                            "fitted": ipj_score(m_fit, ipj, compiled.batch.n_steps)} if ipj is not None else None),
+           "wall_s": {"compile": t_compile, "total": time.time() - t0}}
+    write_json(out / "report.json", rep)
+    with atomic_path(out / "report.md") as tmp:
+        tmp.write_text(markdown(rep))
+    log(f"wrote {out / 'report.md'} ({rep['wall_s']['total']:.0f} s)")
+    return rep
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The report's options (defaults: the shipped set's, ``models/identified_params_path.json``)."""
+    d = shipped_options()
+    ap.add_argument("--data", required=True, help="folder of recording folders <name>/ (the thesis' format: "
+                                                  "<name>_ED.csv, _FP.csv, _IO.csv, _xz.csv; any names, any number), "
+                                                  "optionally IPJ_coupling/")
+    ap.add_argument("--out", required=True, help="output folder (report.md, PNGs, report.json, params, MJCF)")
+    ap.add_argument("--free-set", default=d["free_set"], choices=list(F.CANDIDATES),
+                    help=f"parameters to fit (default: the shipped set, {d['free_set']})")
+    ap.add_argument("--ridge", type=float, default=d["reg_weight"], help="ridge toward the thesis (m^2 per width^2)")
+    ap.add_argument("--ipj-weight", type=float, default=d["ipj_weight"])
+    ap.add_argument("--rec-norm", choices=REC_NORMS, default=d["rec_norm"], help="recording weights")
+    ap.add_argument("--n-sub", type=int, default=d["n_sub"], help="simulation steps per data row")
+    ap.add_argument("--iters", type=int, default=12, help="LM iterations of the fit on all recordings")
+    ap.add_argument("--loo-iters", type=int, default=6, help="LM iterations per leave-one-out fit")
+    ap.add_argument("--no-loo", action="store_true", help="skip the leave-one-recording-out fits")
+    ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
+
+
+def main(argv=None, prog: str = "python -m mjx_finger.sysid.report") -> int:
+    from mjx_finger import data as D
+    from mjx_finger.io_utils import enable_compilation_cache
+
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    add_arguments(ap)
+    args = ap.parse_args(argv)
+    if args.iters < 1 or args.loo_iters < 1 or args.n_sub < 1:
+        ap.error("--iters, --loo-iters and --n-sub must be >= 1")
+    enable_compilation_cache(args.cache_dir)
+    command = " ".join([prog] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)])
+    try:
+        build_report(args.data, args.out, free_set=args.free_set, reg_weight=args.ridge, ipj_weight=args.ipj_weight,
+                     rec_norm=args.rec_norm, n_sub=args.n_sub, iters=args.iters, loo_iters=args.loo_iters,
+                     loo=not args.no_loo, command=command)
+    except D.DataError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
