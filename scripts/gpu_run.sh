@@ -60,10 +60,10 @@ print('MJX rollout on', jax.default_backend(), 'tip', np.asarray(tr.tip_xz_m[-1]
       && echo "SMOKE: NOISE OR ERROR" || echo "SMOKE: quiet"
   )
   echo "== the trainer's batched gradient vs the C peer"
-  timeout 130 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,4096 \
+  timeout 120 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,4096 \
     --repeats 3 --out "$OUT/gradient_trainer_gpu.json"
-  timeout 230 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
-    --starts 1,8,64 --steps 20 --json "$OUT/multistart_scaling_gpu.json"
+  timeout 110 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
+    --starts 64 --steps 10 --json "$OUT/multistart_scaling_gpu.json"
   ;;
 second)
   timeout 200 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
