@@ -730,7 +730,6 @@ def section_trainer(repeats: int, batch_sizes, reverse_sizes=()) -> dict:
     out = {"model": "fixed_tendons", "c_peer": t_peer, "c_peer_traj_per_s": 1.0 / t_peer["median_s"],
            "jacobian": {}, "reverse": {}}
     print(f"  C peer (fixed tendons, one thread) {out['c_peer_traj_per_s']:.2f} traj/s", flush=True)
-    _, g_peer = peer.value_and_grad(p)
     for key, variant, sizes in (("jacobian", "jacobian", batch_sizes), ("reverse", "pipeline", reverse_sizes)):
         for n in sizes:
             pb = perturbed_params(p, n)
@@ -749,7 +748,6 @@ def section_trainer(repeats: int, batch_sizes, reverse_sizes=()) -> dict:
                                 "finite": bool(np.all(np.isfinite(np.asarray(values))))}
             print(f"  {key} N={n}: {n / t['median_s']:.1f} traj/s ({out[key][str(n)]['vs_c_peer']:.0f}x the C peer), "
                   f"compile+first {compile_and_first_s:.1f} s, lane-0 gradient vs C peer {rel}", flush=True)
-    del g_peer
     return out
 
 

@@ -41,6 +41,10 @@ def write_json(path, obj) -> None:
         tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
+DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"
+"""Where every command keeps JAX's persistent compilation cache unless told otherwise."""
+
+
 def enable_compilation_cache(cache_dir: str) -> None:
     """Use JAX's persistent compilation cache in ``cache_dir`` (created; "" leaves it off):
     a second run of the same computation starts in seconds."""

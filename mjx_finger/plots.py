@@ -100,6 +100,39 @@ def plot_loss(losses, path, *, title: str = "training loss", log: bool | None = 
     return _save(fig, path)
 
 
+def plot_xz_paths(measured_xz_m, simulated_xz_m: dict, path, *, title: str) -> pathlib.Path:
+    """Measured fingertip points ``[N, 2]`` (m, x-z) as dots and each simulated path
+    ``{label: [M, 2]}`` (m) as a line, in mm, equal axes (the identification report)."""
+    fig = _figure(6.0, 5.0)
+    ax = fig.add_subplot()
+    xz = np.asarray(measured_xz_m) * 1e3
+    ax.plot(xz[:, 0], xz[:, 1], "k.", ms=3, label="measured")
+    for label, tip in simulated_xz_m.items():
+        tip = np.asarray(tip) * 1e3
+        ax.plot(tip[:, 0], tip[:, 1], "-", lw=1.5, label=label)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_objective_histories(histories: dict, path, *, xlabel: str, ylabel: str, title: str) -> pathlib.Path:
+    """Several optimisers' objective curves ``{label: (iterations, values)}`` on a log axis."""
+    fig = _figure(6.0, 4.0)
+    ax = fig.add_subplot()
+    for label, (its, values) in histories.items():
+        ax.semilogy(its, values, "o-", ms=3, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
 def _series(ax, traj: Trajectory, other: Trajectory | None, values, names, colors, other_label: str) -> None:
     """One solid line per name of ``values(traj) [T, n]``; ``other``'s dashed in the same colours."""
     for i, name in enumerate(names):

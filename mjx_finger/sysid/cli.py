@@ -15,7 +15,7 @@ import sys
 import jax
 
 from mjx_finger import data as D
-from mjx_finger.io_utils import enable_compilation_cache, write_json
+from mjx_finger.io_utils import DEFAULT_CACHE_DIR, enable_compilation_cache, write_json
 from mjx_finger.identified import SysidError, load_identified_model, params_from_file, write_identified
 from mjx_finger.sysid.adam import fit
 from mjx_finger.sysid.batch import make_batch
@@ -58,7 +58,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
                     help="tip term of the loss: index (the data README's index-aligned RMSE) or path "
                          "(time-free: the measured rows are sorted by x, not time; data.path_errors)")
     ap.add_argument("--freeze", default="", help="comma-separated parameter names held at their start value")
-    ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
+    ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR))
     args = ap.parse_args(argv)
     if args.report:  # the package imports this module, so the report (which imports the package) is
         # dispatched by mjx_finger.sysid.__main__.main, not from here (scripts/check_import_cycles.py)

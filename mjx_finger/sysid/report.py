@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 
+from mjx_finger.io_utils import DEFAULT_CACHE_DIR
 from mjx_finger.sysid import freeset as F
 from mjx_finger.sysid.lm import REC_NORMS, LMConfig
 
@@ -59,56 +60,6 @@ def replay_paths(m, recs) -> dict:
         r = replay(m, rec)
         out[name] = (r["tip_xz_m"], float(r["errors"]["path_rmse_m"]))
     return out
-
-
-def plot_paths(path, rec, sims: dict) -> None:
-    """One recording's measured points and simulated fingertip paths (x-z, mm) into ``path`` (PNG).
-
-    ``sims``: ``{label: (tip_xz_m [N, 2], path_rmse_m)}``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mjx_finger.io_utils import atomic_path
-
-    fig, ax = plt.subplots(figsize=(6, 5))
-    ax.plot(rec.tip_xz_m[:, 0] * 1e3, rec.tip_xz_m[:, 1] * 1e3, "k.", ms=3, label="measured")
-    for label, (tip, err) in sims.items():
-        ax.plot(tip[:, 0] * 1e3, tip[:, 1] * 1e3, "-", lw=1.5, label=f"{label} ({err * 1e3:.1f} mm)")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("z (mm)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"{rec.name}: fingertip path (time-free path error)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-
-
-def plot_loss(path, histories: dict) -> None:
-    """The LM objective (``0.5 sum r^2``) per iteration of each fit (``{label: [{iter, objective}]}``) into ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mjx_finger.io_utils import atomic_path
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for label, hist in histories.items():
-        ax.semilogy([h["iter"] for h in hist], [h["objective"] for h in hist], "o-", ms=3, label=label)
-    ax.set_xlabel("LM iteration")
-    ax.set_ylabel("objective 0.5 sum r^2")
-    ax.set_title("Levenberg-Marquardt objective")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100)
-    plt.close(fig)
 
 
 def _fmt(v: float) -> str:
@@ -179,6 +130,7 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
     from mjx_finger import data as D
     from mjx_finger.identified import PARAM_SPECS, load_identified_model, write_identified
     from mjx_finger.io_utils import atomic_path, write_json
+    from mjx_finger.plots import plot_objective_histories, plot_xz_paths
     from mjx_finger.sysid.lm import compile_recordings, fit_lm
     from mjx_finger.sysid.mjx_model import Problem
     from mjx_finger.sysid.scoring import ipj_score
@@ -222,7 +174,8 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
                     "wall_s": fres["wall_s"], "lm_iterations": fres["iterations"]}
         log(f"fit without {h}: held out {held[h][1] * 1e3:.1f} mm ({fres['iterations']} LM iterations, "
             f"{fres['wall_s']:.0f} s)")
-    thesis = replay_paths(thesis_model(n_sub), recs)
+    m_thesis = thesis_model(n_sub)
+    thesis = replay_paths(m_thesis, recs)
 
     unc = intervals(res["x"], res["jacobian"], res["residual"], res["n_data_residuals"], res["labels"], fs.widths())
     thesis_full, lo_full, hi_full = F.full_vector(F.thesis_values()), *F.box(0.0)
@@ -239,8 +192,11 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
         sims = {"thesis values": thesis[n], "fit on all": fitted[n]}
         if n in held:
             sims["held out (fit on the others)"] = held[n]
-        plot_paths(out / f"path_{n}.png", recs[n], sims)
-    plot_loss(out / "loss.png", histories)
+        plot_xz_paths(recs[n].tip_xz_m, {f"{k} ({tip_err[1] * 1e3:.1f} mm)": tip_err[0] for k, tip_err in sims.items()},
+                      out / f"path_{n}.png", title=f"{n}: fingertip path (time-free path error)")
+    plot_objective_histories({k: ([h["iter"] for h in v], [h["objective"] for h in v]) for k, v in histories.items()},
+                             out / "loss.png", xlabel="LM iteration", ylabel="objective 0.5 sum r^2",
+                             title="Levenberg-Marquardt objective")
     rep = {"command": command, "data": str(data), "recordings": names, "rows": {n: recs[n].n for n in names},
            "ipj": ipj is not None, "loo": loo, "free_set_doc": fs.doc,
            "options": {"free_set": free_set, "reg_weight": reg_weight, "ipj_weight": ipj_weight, "rec_norm": rec_norm,
@@ -249,7 +205,7 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
                            "fitted_mjx": res["path_rmse_m"], "held_out": {n: held[n][1] for n in held}},
            "parameters": params, "uncertainty": {k: v for k, v in unc.items() if k != "params"},
            "loss_history": histories, "folds": folds,
-           "ipj_rms_deg": ({"thesis": ipj_score(thesis_model(n_sub), ipj, compiled.batch.n_steps),
+           "ipj_rms_deg": ({"thesis": ipj_score(m_thesis, ipj, compiled.batch.n_steps),
                             "fitted": ipj_score(m_fit, ipj, compiled.batch.n_steps)} if ipj is not None else None),
            "wall_s": {"compile": t_compile, "total": time.time() - t0}}
     write_json(out / "report.json", rep)
@@ -275,7 +231,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--iters", type=int, default=12, help="LM iterations of the fit on all recordings")
     ap.add_argument("--loo-iters", type=int, default=6, help="LM iterations per leave-one-out fit")
     ap.add_argument("--no-loo", action="store_true", help="skip the leave-one-recording-out fits")
-    ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
+    ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR))
 
 
 def main(argv=None, prog: str = "python -m mjx_finger.sysid.report") -> int:

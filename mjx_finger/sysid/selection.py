@@ -75,7 +75,7 @@ def select(entries: list[dict], *, criterion: str = "worst", ipj_max_deg: float 
 def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
     from mjx_finger import data as D
     from mjx_finger.identified import load_identified_model, write_identified
-    from mjx_finger.io_utils import enable_compilation_cache, write_json
+    from mjx_finger.io_utils import DEFAULT_CACHE_DIR, enable_compilation_cache, write_json
     from mjx_finger.sysid.mjx_model import Problem
     from mjx_finger.sysid.scoring import ipj_score, score
 
@@ -97,7 +97,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
                          "if its held-out errors beat --beat's on every recording")
     ap.add_argument("--beat", default="bench/results/identification.json",
                     help="the table whose leave_one_out_path_metric the selected set must beat to be shipped")
-    ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
+    ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR))
     args = ap.parse_args(argv)
     sets = [s for s in args.sets.split(",") if s]
     unknown = [s for s in sets if s not in F.CANDIDATES]

@@ -15,14 +15,13 @@ import numpy as np
 import optax
 
 from mjx_finger.controllers import make_controller
-from mjx_finger.io_utils import atomic_path, enable_compilation_cache, write_json  # noqa: F401 (re-exported)
+from mjx_finger.io_utils import DEFAULT_CACHE_DIR, atomic_path, enable_compilation_cache, write_json  # noqa: F401 (re-exported)
 from mjx_finger.losses import angle_rmse_rad, fingertip_rmse_m, parse_loss
 from mjx_finger.model import load_model
 from mjx_finger.reflex import KD_NS_M, KP_N_M, reflex_for
 from mjx_finger.sim import GRADIENTS, rollout, rollout_c, to_mjx
 from mjx_finger.tasks import default_dt_s, make_task, uses_piano_key
 
-DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"
 
 
 class TrainingError(RuntimeError):
