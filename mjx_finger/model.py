@@ -17,9 +17,23 @@ import mujoco
 from mjx_finger import constants as C
 from mjx_finger.spec_edit import ModelError, _check_keys, _require, compile_spec, scale_moment_arm  # noqa: F401
 
-MODELS_DIR = pathlib.Path(str(importlib.resources.files("mjx_finger.models")))
+def _models_dir() -> pathlib.Path:
+    try:  # installed (wheel or editable): the package data
+        return pathlib.Path(str(importlib.resources.files("mjx_finger.models")))
+    except ModuleNotFoundError:  # a source checkout on PYTHONPATH, not installed: models/ beside
+        source_models = pathlib.Path(__file__).resolve().parent.parent / "models"
+        if (source_models / "finger.xml").is_file():
+            return source_models
+        raise ModuleNotFoundError(
+            "mjx_finger's model files are missing: install the package (`pip install .` or the "
+            "wheel) or run from a checkout that has models/finger.xml") from None
+
+
+MODELS_DIR = _models_dir()
 """The model files (package data ``mjx_finger.models``: the repo's ``models/`` folder,
-mapped into the package by ``pyproject.toml``): ``finger.xml``, the identified sets."""
+mapped into the package by ``pyproject.toml``; from a source checkout that is on
+``PYTHONPATH`` but not installed, that ``models/`` folder itself): ``finger.xml``, the
+identified sets."""
 FINGER_XML = MODELS_DIR / "finger.xml"
 
 

@@ -4,6 +4,7 @@
 #   bash scripts/gpu_run.sh first    # the installed wheel from another folder (load, MJX rollout,
 #                                    # one training step, a GIF); the trainer's batched gradient vs
 #                                    # the C peer on that host; python -m train step --seeds K, K = 1, 8, 64
+#   bash scripts/gpu_run.sh smoke | bench # the two halves of first
 #   bash scripts/gpu_run.sh second   # policy training throughput (batch 512 and 16); K = 512
 #
 # Run from the repo root on the device machine with `.whl` (mujoco, mujoco-core, mujoco-studio,
@@ -26,7 +27,7 @@ nvidia-smi -L
 python3 -c "import jax, jaxlib, mujoco; from mujoco import mjx; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, 'mujoco', mujoco.__version__, jax.devices())"
 
 case $stage in
-first)
+first|smoke)
   echo "== smoke: the wheel, installed outside the repo, used from another folder"
   rm -rf /tmp/wheel /tmp/pkg /tmp/elsewhere && mkdir -p /tmp/elsewhere
   python3 -m pip wheel -q --no-deps --no-build-isolation -w /tmp/wheel "$REPO" && \
@@ -59,11 +60,15 @@ print('MJX rollout on', jax.default_backend(), 'tip', np.asarray(tr.tip_xz_m[-1]
     grep -l -E "Failed to import warp|Failed to import mujoco_warp|os.fork\(\) was called|Traceback" smoke_stderr_*.txt \
       && echo "SMOKE: NOISE OR ERROR" || echo "SMOKE: quiet"
   )
+  ;;
+esac
+case $stage in
+first|bench)
   echo "== the trainer's batched gradient vs the C peer"
-  timeout 120 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,4096 \
+  timeout 230 python3 bench/gradient_iteration.py --sections trainer --batch-sizes 1,4096 \
     --repeats 3 --out "$OUT/gradient_trainer_gpu.json"
-  timeout 110 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
-    --starts 64 --steps 10 --json "$OUT/multistart_scaling_gpu.json"
+  timeout 330 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
+    --starts 1,8,64 --steps 10 --json "$OUT/multistart_scaling_gpu.json"
   ;;
 second)
   timeout 200 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
@@ -75,5 +80,21 @@ second)
     cp /tmp/policy_b$b/metrics.json "$OUT/policy_b${b}_metrics.json" 2>/dev/null
   done
   ;;
+third)  # what a 10-minute call that already ran bench leaves: K = 64, then policy batch 512
+  timeout 300 python3 bench/multistart_scaling.py --out /tmp/scaling --task step --controller ctrnn \
+    --starts 64 --steps 10 --json "$OUT/multistart_scaling_gpu_64.json"
+  timeout 230 python3 -m train policy --out /tmp/policy_b512 --n-train 1024 --n-test 64 --bc-steps 300 \
+    --steps 20 --batch 512 --window-steps 400 --checkpoint-every 100 --quiet
+  cp /tmp/policy_b512/metrics.json "$OUT/policy_b512_metrics.json" 2>/dev/null
+  ;;
+policy)  # GPU policy training across a stop: --time-budget leaves a checkpoint, --resume finishes
+  args="--out /tmp/policy_gpu --n-train 1024 --n-test 64 --bc-steps 1000 --steps 2000 --batch 512 \
+    --window-steps 400 --checkpoint-every 25 --quiet"
+  timeout 250 python3 -m train policy $args --time-budget 225
+  ls /tmp/policy_gpu; cp /tmp/policy_gpu/*.json "$OUT/" 2>/dev/null
+  timeout 330 python3 -m train policy $args --resume --time-budget 290 --finish-at-time-budget
+  mkdir -p "$OUT/policy_gpu" && cp -r /tmp/policy_gpu/*.json /tmp/policy_gpu/*.png /tmp/policy_gpu/policy "$OUT/policy_gpu/"
+  ;;
+smoke) ;;
 *) echo "unknown stage $stage"; exit 2 ;;
 esac
