@@ -41,6 +41,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from mujoco import rollout as mj_rollout  # noqa: E402
 
+from mjx_finger.fixed_tendons import actuator_force_columns, ctrl_from_forces  # noqa: E402
 from mjx_finger.io_utils import write_json  # noqa: E402
 from mjx_finger.model import load_model  # noqa: E402
 from mjx_finger.sim import rollout, to_mjx  # noqa: E402
@@ -60,6 +61,7 @@ def force_batch(n: int, steps: int = N_STEPS, seed: int = 0) -> np.ndarray:
 def c_step_loop(m, forces) -> float:
     """One trajectory with ``mj_step`` in a Python loop; returns wall seconds."""
     d = mujoco.MjData(m)
+    forces = ctrl_from_forces(np.asarray(forces), actuator_force_columns(m))  # (the ED's twin actuator)
     t0 = time.perf_counter()
     for u in forces:
         d.ctrl[:] = u
@@ -75,6 +77,7 @@ def c_rollout(m, forces, nthread: int, pool) -> float:
     mujoco.mj_getState(m, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     init = np.tile(state0, (n, 1))
     datas = [mujoco.MjData(m) for _ in range(max(nthread, 1))]
+    forces = ctrl_from_forces(np.asarray(forces), actuator_force_columns(m))
     t0 = time.perf_counter()
     pool.rollout(m, datas, init, forces)
     return time.perf_counter() - t0

@@ -79,6 +79,7 @@ from mjx_finger import reference as R  # noqa: E402
 from mjx_finger.controllers import ThesisCTRNN  # noqa: E402
 from mjx_finger.io_utils import write_json  # noqa: E402
 from mjx_finger.losses import LOSSES  # noqa: E402
+from mjx_finger.fixed_tendons import actuator_force_columns, ctrl_from_forces  # noqa: E402
 from mjx_finger.model import load_model  # noqa: E402
 from mjx_finger.sim import jacobian_chunk_for_batch, rollout, rollout_c, to_mjx  # noqa: E402
 from mjx_finger import tasks as T  # noqa: E402
@@ -174,11 +175,11 @@ def time_calls(fns: dict, repeats: int = 5, warmup: int = 1) -> dict:
 # the full-grasp CTRNN problem
 # ---------------------------------------------------------------------------
 def grasp_problem(dt_s: float = 0.001, duration_s: float = 1.0, refsafe: bool = True,
-                  fixed_tendons: bool = False):
+                  fixed_tendons: bool = False, split_ed: bool = True):
     """``(m, target, controller, params)``: the grasp target (our MJCF under FP = 10 N)
     for ``duration_s`` at ``dt_s`` and the thesis CTRNN at its all-ones start
     (``refsafe``, ``fixed_tendons``: see ``mjx_finger.model.load_model``)."""
-    m = load_model(timestep_s=dt_s, refsafe=refsafe, fixed_tendons=fixed_tendons)
+    m = load_model(timestep_s=dt_s, refsafe=refsafe, fixed_tendons=fixed_tendons, split_ed=split_ed)
     t = T.times_s(duration_s, dt_s)
     tr = rollout_c(m, T.grasp_forces(t))
     from mjx_finger.losses import Target
@@ -389,6 +390,9 @@ class CPeer:
         nx = 2 * m.nv + m.na
         self.A = np.zeros((ctrl.n_steps, nx, nx))
         self.B = np.zeros((ctrl.n_steps, nx, m.nu))
+        # the four tensions -> the actuators (the ED's split-off T-string actuator takes the ED's)
+        self.columns = actuator_force_columns(m)
+        self.to_forces = np.eye(4) if self.columns is None else np.eye(4)[self.columns]  # [nu, 4]
 
     def value_and_grad(self, params):
         m, d = self.m, self.d
@@ -403,7 +407,7 @@ class CPeer:
             vs[k] = d.qvel
             if k == n - 1:
                 break
-            d.ctrl[:] = f[k]
+            d.ctrl[:] = ctrl_from_forces(f[k], self.columns)
             mujoco.mjd_transitionFD(m, d, self.eps, 1, A[k], B[k], None, None)
             mujoco.mj_step(m, d)
         err = np.concatenate([qs[:, self.qadr] - self.q_t, vs[:, self.vadr] - self.qd_t], axis=1)
@@ -418,7 +422,7 @@ class CPeer:
         for k in range(n - 2, -1, -1):
             dldu[k] = B[k].T @ lam
             lam = g[k] + A[k].T @ lam
-        grads = self.vjp(params, jnp.asarray(dldu, dtype=jnp.result_type(float)))
+        grads = self.vjp(params, jnp.asarray(dldu @ self.to_forces, dtype=jnp.result_type(float)))
         return loss, grads
 
 
@@ -666,6 +670,39 @@ def section_fixed(repeats: int, batch_sizes) -> dict:
     return out
 
 
+def section_edsplit(repeats: int) -> dict:
+    """The ED split (``load_model(fixed_tendons=True)``'s ``split_ed``: the M-string a fixed
+    tendon, the T-strings a spatial tendon with their own actuator) on the trainer's default
+    gradient (1 s grasp, CTRNN, 1 ms, ``jacobian`` rule), in one interleaved round robin with
+    the thesis' approach and the C peer on both models; the two MJX gradients' difference."""
+    problems = {"fixed_nosplit": grasp_problem(fixed_tendons=True, split_ed=False),
+                "fixed_split": grasp_problem(fixed_tendons=True)}
+    m, target, ctrl, p = grasp_problem()
+    vg = {k: jax.jit(jax.value_and_grad(mjx_loss_fn(mm, tt, c, "jacobian"))) for k, (mm, tt, c, _) in problems.items()}
+    peers = {k: CPeer(mm, tt, c) for k, (mm, tt, c, _) in problems.items()}
+    thesis = jax.jit(jax.value_and_grad(reference_loss_fn(m, target, ctrl)))
+    calls = {"thesis_reference": lambda: thesis(p),
+             **{f"c_peer_{k}": (lambda pr=pr: pr.value_and_grad(p)[0]) for k, pr in peers.items()},
+             **{f"mjx_jacobian_{k}": (lambda f=f: f(p)) for k, f in vg.items()}}
+    times = time_calls(calls, repeats=repeats)
+    med = {k: v["median_s"] for k, v in times.items()}
+    grads = {k: f(p)[1] for k, f in vg.items()}
+    best_peer = min(med["c_peer_fixed_nosplit"], med["c_peer_fixed_split"])
+    out = {"setup": "full grasp target, 1 s at 1 ms, thesis CTRNN all-ones start, fixed tendons with and without "
+                    f"the ED split, loss '{LOSS}'; every entry timed in one interleaved round robin",
+           "times": times, "ms_per_gradient": {k: 1e3 * v for k, v in med.items()},
+           "x_thesis": {k: med["thesis_reference"] / med[f"mjx_jacobian_{k}"] for k in problems},
+           "x_best_c_peer": {k: best_peer / med[f"mjx_jacobian_{k}"] for k in problems},
+           "grad_rel_diff_split_vs_nosplit": tree_rel_err(grads["fixed_split"], grads["fixed_nosplit"]),
+           "grad_rel_err_split_vs_c_peer": tree_rel_err(grads["fixed_split"], peers["fixed_nosplit"].value_and_grad(p)[1])}
+    for k, v in out["ms_per_gradient"].items():
+        print(f"  {k}: {v:.1f} ms", flush=True)
+    print(f"  x thesis {out['x_thesis']}; x best C peer {out['x_best_c_peer']}; gradient split vs not "
+          f"{out['grad_rel_diff_split_vs_nosplit']:.2e}, vs the C peer {out['grad_rel_err_split_vs_c_peer']:.2e}",
+          flush=True)
+    return out
+
+
 def section_solver(repeats: int) -> dict:
     """The trainer's default gradient (1 s grasp, CTRNN, 1 ms, fixed tendons, ``jacobian`` rule)
     with the step it runs now (``constraint_solve.step``: the solve run to convergence, its
@@ -790,6 +827,8 @@ def main(argv=None):
             res[s] = section_fixed(args.repeats, [int(x) for x in args.batch_sizes.split(",")])
         elif s == "solver":
             res[s] = section_solver(args.repeats)
+        elif s == "edsplit":
+            res[s] = section_edsplit(args.repeats)
         elif s == "trainer":
             res[s] = section_trainer(args.repeats, [int(x) for x in args.batch_sizes.split(",")],
                                      [int(x) for x in args.reverse_sizes.split(",") if x])

@@ -8,7 +8,19 @@ exactly affine in the joint angles, ``L(q) = c0 + sum_j J_j q_j``, which is what
 cylinders every step.  In MJX that wrapping is a large share of the step: the 1 s grasp
 CTRNN gradient (``jacobian`` rule) costs 125.9 ms with FS, IO and FP spatial and 86.6 ms
 with them fixed on one core, the GPU forward 1.8-1.9x less (``docs/benchmarks.md``).
-The ED, whose T-strings make its DIP arm depend on the PIP angle, stays spatial.
+The ED, whose T-strings make its DIP arm depend on the PIP angle, is *split*: its first
+branch (the M-string, over the MCP and PIP pulleys) becomes a fixed tendon that keeps the
+name ``ED``, its T-string branches a spatial tendon ``ED_T`` (no wrapping, straight site
+pairs) with its own actuator ``ED_T``.  The ED's branches are joined by ``<pulley
+divisor="1"/>``, so each carries the full ED tension and its generalised force is
+``-f (J_M + J_T)``: two actuators given the same tension ``f`` apply exactly that.  The
+interface stays four tensions: :func:`ctrl_from_forces` maps them to the actuators
+(:func:`actuator_force_columns`), :func:`finger_lengths` adds the two parts' lengths back
+into the ED's.  The 1 s grasp CTRNN gradient drops from 103.5 to 76.1 ms on one core
+with the same gradient to 1.8e-13 (``bench/gradient_iteration.py --sections edsplit``,
+``docs/benchmarks.md``).  The split is made only where
+it is exact (no tendon stiffness, damping, friction, armature or limit on the ED, one
+actuator with a length- and velocity-free gain and bias, an affine M-string).
 
 Which tendons are converted is *measured*, not assumed: the compiled model's tendon
 Jacobian is sampled over a grid of the finger's joint ranges and a tendon is converted
@@ -89,15 +101,33 @@ def _shifted(values, by: float) -> list[float]:
     return [float(v) if v == -1.0 else float(v) - by for v in values]
 
 
-def _rebuild(spec: mujoco.MjSpec, tendon, fixed_coefs: dict[str, float] | None, offset_m: float) -> None:
+def _path_of(tendon) -> list[tuple]:
+    """``tendon``'s wrap path as ``(type, target name, side site name, divisor, coef)`` rows."""
+    return [(w.type, None if w.target is None else w.target.name,
+             None if w.sidesite is None else w.sidesite.name, w.divisor, w.coef) for w in tendon.path]
+
+
+def _add_path(tendon, path) -> None:
+    for typ, target, side, divisor, coef in path:
+        if typ == mujoco.mjtWrap.mjWRAP_SITE:
+            tendon.wrap_site(target)
+        elif typ == mujoco.mjtWrap.mjWRAP_PULLEY:
+            tendon.wrap_pulley(divisor)
+        elif typ == mujoco.mjtWrap.mjWRAP_JOINT:
+            tendon.wrap_joint(target, coef)
+        else:
+            tendon.wrap_geom(target, side or "")
+
+
+def _rebuild(spec: mujoco.MjSpec, tendon, fixed_coefs: dict[str, float] | None, offset_m: float,
+             path: list[tuple] | None = None) -> None:
     """Delete ``tendon`` and add it again at the end of the tendon list: as a fixed tendon
     with ``fixed_coefs`` (joint name -> coef, lengths shifted by ``offset_m``), or, with
-    None, as the same spatial tendon (its path copied)."""
+    None, as the same spatial tendon (its path copied, or ``path`` instead)."""
     attrs = {a: getattr(tendon, a) for a in _COPIED_ATTRIBUTES}
     attrs = {a: v.copy() if hasattr(v, "copy") else v for a, v in attrs.items()}  # arrays: own copies
     userdata = list(tendon.userdata)
-    path = [(w.type, None if w.target is None else w.target.name,
-             None if w.sidesite is None else w.sidesite.name, w.divisor, w.coef) for w in tendon.path]
+    path = _path_of(tendon) if path is None else path
     name = tendon.name
     spec.delete(tendon)
     new = spec.add_tendon(name=name)
@@ -115,28 +145,140 @@ def _rebuild(spec: mujoco.MjSpec, tendon, fixed_coefs: dict[str, float] | None, 
         for joint, coef in fixed_coefs.items():
             new.wrap_joint(joint, coef)
         return
-    for typ, target, side, divisor, coef in path:
-        if typ == mujoco.mjtWrap.mjWRAP_SITE:
-            new.wrap_site(target)
-        elif typ == mujoco.mjtWrap.mjWRAP_PULLEY:
-            new.wrap_pulley(divisor)
-        elif typ == mujoco.mjtWrap.mjWRAP_JOINT:
-            new.wrap_joint(target, coef)
-        else:
-            new.wrap_geom(target, side or "")
+    _add_path(new, path)
 
 
-def fix_affine_tendons(spec: mujoco.MjSpec, tol_m: float = ARM_TOLERANCE_M
+ED_TWIN = "ED_T"
+"""Name of the ED's T-string tendon and of its actuator after :func:`split_ed`."""
+
+_ACTUATOR_COPIED = ("gear", "ctrllimited", "ctrlrange", "forcelimited", "forcerange", "actlimited", "actrange",
+                    "gaintype", "gainprm", "biastype", "biasprm", "dyntype", "dynprm", "actearly", "group")
+
+
+def _ed_split_point(spec: mujoco.MjSpec) -> int | None:
+    """Index of the ED's first pulley if splitting the ED there is exact, else None."""
+    names = [t.name for t in spec.tendons]
+    if "ED" not in names or ED_TWIN in names:
+        return None
+    ed = spec.tendon("ED")
+    path = _path_of(ed)
+    pulleys = [i for i, row in enumerate(path) if row[0] == mujoco.mjtWrap.mjWRAP_PULLEY]
+    if not pulleys or any(row[0] == mujoco.mjtWrap.mjWRAP_JOINT for row in path):
+        return None
+    if any(row[0] == mujoco.mjtWrap.mjWRAP_PULLEY and row[3] != 1.0 for row in path):
+        return None  # a branch carrying a fraction of the tension: not two equal actuators
+    if (np.any(ed.stiffness) or np.any(ed.damping) or ed.frictionloss or ed.armature or np.any(ed.range)):
+        return None  # a passive force on the ED's total length does not split into its parts
+    actuators = [a for a in spec.actuators if a.target == "ED"]
+    if len(actuators) != 1:
+        return None
+    a = actuators[0]
+    if (a.trntype != mujoco.mjtTrn.mjTRN_TENDON or a.dyntype != mujoco.mjtDyn.mjDYN_NONE or np.any(a.gainprm[1:])
+            or np.any(a.biasprm[1:]) or np.any(a.damping) or a.armature):
+        return None  # a length- or velocity-dependent force: not the same on the two parts
+    return pulleys[0]
+
+
+def _apply_ed_split(spec: mujoco.MjSpec, cut: int) -> None:
+    ed = spec.tendon("ED")
+    path = _path_of(ed)
+    style = {"width": ed.width, "rgba": ed.rgba.copy(), "material": ed.material, "group": ed.group}
+    tendons = list(spec.tendons)
+    after = tendons[[t.name for t in tendons].index("ED") + 1:]
+    _rebuild(spec, ed, None, 0.0, path=path[:cut])  # the M-string keeps the name (and springlength)
+    for tendon in after:  # keep the order of the tendons after the ED
+        _rebuild(spec, tendon, None, 0.0)
+    twin = spec.add_tendon(name=ED_TWIN)
+    for k, v in style.items():
+        setattr(twin, k, v)
+    _add_path(twin, path[cut + 1:])
+    ed_act = next(a for a in spec.actuators if a.target == "ED")
+    act = spec.add_actuator(name=ED_TWIN, target=ED_TWIN, trntype=mujoco.mjtTrn.mjTRN_TENDON)
+    for k in _ACTUATOR_COPIED:
+        v = getattr(ed_act, k)
+        setattr(act, k, v.copy() if hasattr(v, "copy") else v)
+
+
+def split_ed(spec: mujoco.MjSpec, tol_m: float = ARM_TOLERANCE_M) -> bool:
+    """Split the ED (in place) into its M-string (tendon ``ED``) and its T-strings (tendon
+    and actuator :data:`ED_TWIN`) where that is exact and the M-string is affine in the
+    joint angles (so that :func:`fix_affine_tendons` then makes it a fixed tendon); returns
+    whether it split."""
+    from mjx_finger.spec_edit import compile_spec
+
+    cut = _ed_split_point(spec)
+    if cut is None:
+        return False
+    trial = spec.copy()
+    _apply_ed_split(trial, cut)
+    fit = tendon_affine_fits(compile_spec(trial)).get("ED")
+    if fit is None or fit[2] > tol_m:
+        return False
+    _apply_ed_split(spec, cut)
+    return True
+
+
+def _ids(m, objtype, names) -> np.ndarray:
+    if isinstance(m, mujoco.MjModel):
+        return np.array([mujoco.mj_name2id(m, objtype, n) for n in names], dtype=int)
+    from mujoco import mjx
+
+    return np.array([mjx.name2id(m, objtype, n) for n in names], dtype=int)
+
+
+def finger_tendon_ids(m) -> tuple[np.ndarray, int]:
+    """``(ids [4] of the tendons FS, IO, FP, ED, id of the ED's T-string twin or -1)`` in a
+    ``mujoco.MjModel`` or an ``mjx.Model``."""
+    ids = _ids(m, mujoco.mjtObj.mjOBJ_TENDON, list(C.TENDONS) + [ED_TWIN])
+    return ids[:4], int(ids[4])
+
+
+_ED_ONE_HOT = np.eye(len(C.TENDONS))[C.TENDONS.index("ED")]
+
+
+def finger_lengths(ten_length, tendon_ids: np.ndarray, twin_id: int):
+    """The four finger tendons' lengths ``[..., 4]`` (m) from a model's ``ten_length
+    [..., ntendon]`` (numpy or jax): the ED's is its M-string's plus its T-strings' after a
+    split (:func:`finger_tendon_ids` gives the ids)."""
+    lengths = ten_length[..., tendon_ids]
+    if twin_id < 0:
+        return lengths
+    return lengths + ten_length[..., twin_id][..., None] * _ED_ONE_HOT
+
+
+def actuator_force_columns(m) -> np.ndarray | None:
+    """For each actuator, the column of the four tensions (FS, IO, FP, ED) it applies, or
+    None when the actuators are exactly those four in order (no mapping needed)."""
+    if m.nu == len(C.TENDONS):
+        return None
+    ids = _ids(m, mujoco.mjtObj.mjOBJ_ACTUATOR, list(C.TENDONS) + [ED_TWIN])
+    if m.nu != len(C.TENDONS) + 1 or list(ids) != list(range(m.nu)):
+        from mjx_finger.spec_edit import ModelError
+
+        raise ModelError(f"the model has {m.nu} actuators; the finger drives FS, IO, FP, ED (and {ED_TWIN}, "
+                         "the ED's split-off T-strings) in that order")
+    return np.array([0, 1, 2, 3, 3])
+
+
+def ctrl_from_forces(forces_n, columns: np.ndarray | None):
+    """Actuator controls ``[..., nu]`` from the four tensions ``[..., 4]`` (N)."""
+    return forces_n if columns is None else forces_n[..., columns]
+
+
+def fix_affine_tendons(spec: mujoco.MjSpec, tol_m: float = ARM_TOLERANCE_M, split: bool = True
                        ) -> tuple[mujoco.MjSpec, list[str]]:
     """Turn ``spec``'s affine spatial tendons into fixed tendons (in place); returns
     ``(spec, converted names)``.
 
-    Tendon order, names and the actuators on them are kept (the tendons from the first
-    converted one on are rebuilt in their order); every number is carried over at full
-    precision (MjSpec edits, no XML round trip).
+    With ``split`` the ED is split first where that is exact (:func:`split_ed`: tendon and actuator
+    :data:`ED_TWIN` appended); otherwise tendon order, names and the actuators on them are
+    kept (the tendons from the first converted one on are rebuilt in their order); every
+    number is carried over at full precision (MjSpec edits, no XML round trip).
     """
     from mjx_finger.spec_edit import compile_spec
 
+    if split:
+        split_ed(spec, tol_m)
     m = compile_spec(spec.copy())
     fits = {name: fit for name, fit in tendon_affine_fits(m).items() if fit[2] <= tol_m}
     tendons = list(spec.tendons)

@@ -128,6 +128,7 @@ def load_spec(
     refsafe: bool = True,
     surgery: Sequence[Mapping] = (),
     fixed_tendons: bool = False,
+    split_ed: bool = True,
 ) -> mujoco.MjSpec:
     """The finger as an editable ``MjSpec``, with the options of :func:`load_model` applied."""
     spec = _parse_spec(pathlib.Path(path) if path is not None else FINGER_XML)
@@ -198,7 +199,7 @@ def load_spec(
     if fixed_tendons:
         from mjx_finger.fixed_tendons import fix_affine_tendons
 
-        spec, _ = fix_affine_tendons(spec)
+        spec, _ = fix_affine_tendons(spec, split=split_ed)
     return spec
 
 
@@ -234,6 +235,11 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         (:mod:`mjx_finger.fixed_tendons`): the same dynamics, a cheaper step (the MJX
         gradient of the 1 s grasp 1.45x faster per CPU core, the GPU forward 1.8-1.9x).
         Their lengths then carry a constant offset and the renderer does not draw them.
+        The ED is split first (``split_ed``, default True;
+        :func:`mjx_finger.fixed_tendons.split_ed`): its M-string becomes a fixed tendon, its
+        T-strings the spatial tendon ``ED_T`` with an actuator ``ED_T`` of its own, so the
+        model has 5 actuators; every function of the package takes the four tensions and
+        maps them (``fixed_tendons.ctrl_from_forces``).  Another 1.3x on the gradient.
 
     Raises:
       FileNotFoundError: ``path`` does not exist.

@@ -8,6 +8,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_finger import constants as C
+from mjx_finger.fixed_tendons import finger_lengths, finger_tendon_ids
 
 
 def moment_arms_c(m: mujoco.MjModel, q_rad) -> np.ndarray:
@@ -16,21 +17,21 @@ def moment_arms_c(m: mujoco.MjModel, q_rad) -> np.ndarray:
     d = mujoco.MjData(m)
     qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
     dofs = [m.joint(j).dofadr[0] for j in C.JOINTS]
-    tendons = [m.tendon(t).id for t in C.TENDONS]
+    tendons, twin = finger_tendon_ids(m)
     out = np.empty((len(q_rad), len(C.TENDONS), len(C.JOINTS)))
     jac = np.zeros((m.ntendon, m.nv))
     for i, q in enumerate(q_rad):
         d.qpos[qadr] = q
         mujoco.mj_forward(m, d)
         mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        out[i] = -jac[np.ix_(tendons, dofs)]
+        out[i] = -finger_lengths(jac[:, dofs].T, tendons, twin).T  # (the ED's parts summed)
     return out
 
 
 def tendon_lengths_fn(mx: mjx.Model):
     """``q_rad [3] -> tendon lengths [4]`` (m) in MJX (pure; jit/vmap/grad-able)."""
     qadr = np.array([mx.jnt_qposadr[mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in C.JOINTS])
-    tendons = np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_TENDON, t) for t in C.TENDONS])
+    tendons, twin = finger_tendon_ids(mx)
 
     def lengths(q_rad):
         d = mjx.make_data(mx)
@@ -38,7 +39,7 @@ def tendon_lengths_fn(mx: mjx.Model):
         d = mjx.kinematics(mx, d)
         d = mjx.com_pos(mx, d)
         d = mjx.tendon(mx, d)
-        return d.ten_length[tendons]
+        return finger_lengths(d.ten_length, tendons, twin)
 
     return lengths
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from mjx_finger import constants as C
 from mjx_finger.controllers import catmull_rom_basis
+from mjx_finger.fixed_tendons import actuator_force_columns, ctrl_from_forces
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +114,8 @@ def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistrib
             draws.append((n_lead, n_move, random_forces(rng, n_lead + n_move, dist)))
         width = max(a + b for a, b, _ in draws)
         ctrl = np.stack([np.concatenate([f, np.repeat(f[-1:], width - len(f), axis=0)]) for *_, f in draws])
-        states, _ = rollout.rollout(m, data, np.repeat(state0[None], len(draws), axis=0), ctrl)
+        states, _ = rollout.rollout(m, data, np.repeat(state0[None], len(draws), axis=0),
+                                    ctrl_from_forces(ctrl, actuator_force_columns(m)))
         # states[:, k] is the state after step k; prepend the start: sample k = the state at k dt
         qpos = np.concatenate([np.repeat(state0[None, None, 1:1 + m.nq], len(draws), 0), states[:, :, 1:1 + m.nq]], 1)
         qvel = np.concatenate([np.repeat(state0[None, None, 1 + m.nq:1 + m.nq + m.nv], len(draws), 0),

@@ -98,9 +98,9 @@ def batched_rollout(mx, forces_n, mesh: Mesh | None = None, qpos0=None):
 
     f = np.asarray(forces_n, dtype=float)
     if f.ndim != 3:
-        raise ValueError(f"forces_n must be [B, T, {mx.nu}] (a batch of force profiles), got shape {f.shape}")
+        raise ValueError(f"forces_n must be [B, T, 4] (a batch of force profiles), got shape {f.shape}")
     for i in range(len(f)):
-        check_forces(f[i], nu=mx.nu)
+        check_forces(f[i])
     mesh = mesh or device_mesh()
     return sharded_vmap(_rollout_one, mesh, in_axes=(None, 0, None))(mx, f, qpos0)
 

@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger import constants as C
+from mjx_finger.fixed_tendons import actuator_force_columns, ctrl_from_forces
 from mjx_finger.losses import Target
 from mjx_finger.model import KEY_LENGTH_M, KEY_STROKE_M
 from mjx_finger.sim import has_piano_key
@@ -253,8 +254,9 @@ def key_contact_force_n(m: mujoco.MjModel, qpos, qvel, forces_n) -> np.ndarray:
     pad, key = m.geom("fingertip_pad").id, m.geom("key_top").id
     out = np.zeros(len(qpos))
     wrench = np.zeros(6)
+    columns = actuator_force_columns(m)
     for i in range(len(qpos)):
-        d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], forces_n[i]
+        d.qpos[:], d.qvel[:], d.ctrl[:] = qpos[i], qvel[i], ctrl_from_forces(np.asarray(forces_n[i]), columns)
         mujoco.mj_forward(m, d)
         for j in range(d.ncon):
             con = d.contact[j]

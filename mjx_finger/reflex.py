@@ -76,7 +76,9 @@ def tendon_lengths_m(m: mujoco.MjModel, q_rad) -> np.ndarray:
         mujoco.mj_comPos(m, d)
         mujoco.mj_tendon(m, d)
         out[k] = d.ten_length
-    return out[:, [m.tendon(t).id for t in C.TENDONS]]
+    from mjx_finger.fixed_tendons import finger_lengths, finger_tendon_ids
+
+    return finger_lengths(out, *finger_tendon_ids(m))
 
 
 def reflex_for(m: mujoco.MjModel, q_rad, kp_n_m: float = KP_N_M, kd_ns_m: float = KD_NS_M) -> Reflex:

@@ -28,6 +28,7 @@ from mujoco import mjx
 from mjx_finger import constants as C
 from mjx_finger import constraint_solve
 from mjx_finger.adjoint import DEFAULT_CHUNK, scan_with_jacobian_vjp
+from mjx_finger.fixed_tendons import actuator_force_columns, ctrl_from_forces, finger_lengths, finger_tendon_ids
 from mjx_finger.trajectory import Trajectory
 
 KEY_JOINT = "key"
@@ -177,7 +178,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     Returns:
       a :class:`Trajectory` of ``T`` samples (sample ``k`` at ``t = k*dt``).
     """
-    check_forces(forces_n, nu=mx.nu)
+    check_forces(forces_n)
     if gradient not in GRADIENTS:
         raise SimulationError(f"unknown gradient {gradient!r}; choose one of {GRADIENTS}")
     d0 = mjx.make_data(mx)
@@ -186,7 +187,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     qvel0 = d0.qvel if qvel0 is None else jnp.asarray(qvel0, d0.qvel.dtype)
 
     ids = FingerIds.of(mx)
-    max_force = mx.actuator_ctrlrange[:, 1]
+    max_force = mx.actuator_ctrlrange[:len(C.TENDONS), 1]
 
     def step(args, carry, ctrl, k):
         mx, reflex, d0 = args
@@ -194,7 +195,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
             qpos, qvel, warm = carry
         else:
             qpos, qvel, warm, length, length_before = carry
-            ctrl = reflex.tension(k, ctrl, length[ids.tendons], length_before[ids.tendons], max_force)
+            ctrl = reflex.tension(k, ctrl, ids.lengths(length), ids.lengths(length_before), max_force)
         d, sample = step_and_sample(mx, d0, ids, qpos, qvel, warm, ctrl)
         if reflex is None:
             return (d.qpos, d.qvel, d.qacc_warmstart), sample
@@ -231,6 +232,8 @@ class FingerIds:
     vadr: np.ndarray  # finger joints' qvel addresses
     key_qadr: int | None  # the piano key's qpos address, None without a key
     tendons: np.ndarray  # FS, IO, FP, ED tendon ids
+    ed_twin: int = -1  # the ED's split-off T-string tendon (fixed_tendons.split_ed), -1 if none
+    force_columns: np.ndarray | None = None  # per actuator, its tension column (None: the four in order)
 
     @classmethod
     def of(cls, mx: mjx.Model) -> "FingerIds":
@@ -238,14 +241,21 @@ class FingerIds:
             return mjx.name2id(mx, mujoco.mjtObj.mjOBJ_JOINT, name)
 
         key = jid(KEY_JOINT)
+        tendons, twin = finger_tendon_ids(mx)
         return cls(
             tip_site=mjx.name2id(mx, mujoco.mjtObj.mjOBJ_SITE, "fingertip"),
             joint_bodies=np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_BODY, b) for b in C.BODIES]),
             qadr=np.array([mx.jnt_qposadr[jid(j)] for j in C.JOINTS]),
             vadr=np.array([mx.jnt_dofadr[jid(j)] for j in C.JOINTS]),
             key_qadr=int(mx.jnt_qposadr[key]) if key >= 0 else None,
-            tendons=np.array([mjx.name2id(mx, mujoco.mjtObj.mjOBJ_TENDON, t) for t in C.TENDONS]),
+            tendons=tendons,
+            ed_twin=twin,
+            force_columns=actuator_force_columns(mx),
         )
+
+    def lengths(self, ten_length):
+        """The four finger tendons' lengths ``[..., 4]`` from ``ten_length [..., ntendon]``."""
+        return finger_lengths(ten_length, self.tendons, self.ed_twin)
 
 
 def step_and_sample(mx, d0, ids: FingerIds, qpos, qvel, warm, ctrl, qfrc_applied=None):
@@ -254,12 +264,14 @@ def step_and_sample(mx, d0, ids: FingerIds, qpos, qvel, warm, ctrl, qfrc_applied
     tip x-z [4, 2], tendon lengths, actuator forces)`` (after the step, MJX's positions,
     lengths and forces are those of the forward pass at its start).  ``qfrc_applied``
     ``[nv]``: generalised forces applied during the step (N m; a push)."""
-    d = d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
+    d = d0.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl_from_forces(ctrl, ids.force_columns))
     if qfrc_applied is not None:
         d = d.replace(qfrc_applied=qfrc_applied)
     d = constraint_solve.step(mx, d)
     xz = jnp.concatenate([d.xpos[jnp.array(ids.joint_bodies)], d.site_xpos[ids.tip_site][None]], axis=0)[:, ::2]
-    return d, (qpos, qvel, xz, d.ten_length, d.actuator_force)
+    if ids.ed_twin < 0:
+        return d, (qpos, qvel, xz, d.ten_length, d.actuator_force)
+    return d, (qpos, qvel, xz, ids.lengths(d.ten_length), d.actuator_force[:len(C.TENDONS)])
 
 
 def trajectory_from_samples(mx, ids: FingerIds, samples) -> Trajectory:
@@ -300,8 +312,8 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
     reset), instead of returning the numbers.  ``reflex``: as in :func:`rollout`.
     ``control``: a closed-loop hook ``control(k, data) -> ctrl [nu]`` called before step
     ``k`` with the ``MjData`` (the state at ``t = k dt``; it may also set
-    ``data.qfrc_applied``); its result replaces force row ``k``."""
-    check_forces(forces_n, nu=m.nu)
+    ``data.qfrc_applied``); its result (four tensions) replaces force row ``k``."""
+    check_forces(forces_n)
     f = np.asarray(forces_n, dtype=np.float64)
     d = mujoco.MjData(m)
     if qpos0 is not None:
@@ -314,17 +326,18 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
     vadr = [m.joint(j).dofadr[0] for j in C.JOINTS]
     out = {k: [] for k in ("qpos", "qvel", "xz", "len", "force")}
     bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
-    tendons = [m.tendon(t).id for t in C.TENDONS]
+    tendons, twin = finger_tendon_ids(m)
+    columns = actuator_force_columns(m)
     if reflex is not None:
         reflex = reflex.to_numpy()
-        max_force = m.actuator_ctrlrange[:, 1]
+        max_force = m.actuator_ctrlrange[:len(C.TENDONS), 1]
     length = length_before = np.zeros(len(tendons))
     for k, ctrl in enumerate(f):
         if reflex is not None:
             ctrl = reflex.tension(k, ctrl, length, length_before, max_force, xp=np)
         if control is not None:
             ctrl = control(k, d)
-        d.ctrl[:] = ctrl
+        d.ctrl[:] = ctrl_from_forces(np.asarray(ctrl), columns)
         qpos, qvel = d.qpos.copy(), d.qvel.copy()
         mujoco.mj_step(m, d)
         if d.warning[bad_qacc].number > 0:
@@ -337,9 +350,10 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
         out["qpos"].append(qpos)
         out["qvel"].append(qvel)
         out["xz"].append(np.concatenate([d.xpos[bodies], d.site_xpos[tip][None]])[:, ::2])
-        out["len"].append(d.ten_length.copy())
-        length_before, length = length, d.ten_length[tendons].copy()
-        out["force"].append(d.actuator_force.copy())
+        lengths = finger_lengths(d.ten_length, tendons, twin)
+        out["len"].append(lengths if twin >= 0 else d.ten_length.copy())
+        length_before, length = length, lengths
+        out["force"].append(d.actuator_force[:len(C.TENDONS)].copy())
     qpos, qvel = np.array(out["qpos"]), np.array(out["qvel"])
     xz = np.array(out["xz"])
     return Trajectory(

@@ -228,26 +228,40 @@ def _tendon_types(m):
             for i in range(m.ntendon)}
 
 
+_SPLIT = {"FS": True, "IO": True, "FP": True, "ED": True, "ED_T": False}  # the ED split: M-string fixed
+
+
 @pytest.mark.parametrize("options, fixed", [
-    ({}, {"FS": True, "IO": True, "FP": True, "ED": False}),
-    # the M-string alone has constant arms: the ED becomes fixed too
+    ({}, _SPLIT),
+    ({"split_ed": False}, {"FS": True, "IO": True, "FP": True, "ED": False}),
+    # no T-strings: the M-string alone, fixed, nothing to split
     ({"surgery": [{"op": "cut_t_strings"}]}, {"FS": True, "IO": True, "FP": True, "ED": True}),
-    ({"surgery": [{"op": "couple", "tendons": ["FP", "FS"], "at_deg": [30, 40, 20]}], "piano_key": True},
-     {"FS": True, "IO": True, "FP": True, "ED": False}),
-    ({"moment_arm_scale": {"FP": 1.3, ("FS", "MCP"): 0.6}, "timestep_s": 0.002, "refsafe": False},
-     {"FS": True, "IO": True, "FP": True, "ED": False}),
+    ({"surgery": [{"op": "couple", "tendons": ["FP", "FS"], "at_deg": [30, 40, 20]}], "piano_key": True}, _SPLIT),
+    ({"moment_arm_scale": {"FP": 1.3, ("FS", "MCP"): 0.6, "ED": 1.2}, "timestep_s": 0.002, "refsafe": False},
+     _SPLIT),
 ])
 def test_fixed_tendons_give_the_same_finger(options, fixed):
     """Only tendons with constant arms are converted (read off the model as built), in
-    their order; moment arms and the 1 s grasp in C MuJoCo are those of the spatial model."""
+    their order, the ED split into its fixed M-string and its spatial T-strings (``ED_T``,
+    with an actuator of its own) where that is exact; moment arms, tendon length changes
+    and the 1 s grasp in C MuJoCo are those of the spatial model."""
     from mjx_finger import tasks as T
+    from mjx_finger.fixed_tendons import ED_TWIN
     from mjx_finger.sim import rollout_c
 
-    mf, ms = _fixed_and_spatial(**options)
+    options = dict(options)
+    split = options.pop("split_ed", True)
+    mf, ms = load_model(fixed_tendons=True, split_ed=split, **options), load_model(**options)
     assert _tendon_types(mf) == fixed
     assert not any(_tendon_types(ms).values())
-    assert [mf.tendon(i).name for i in range(mf.ntendon)] == [ms.tendon(i).name for i in range(ms.ntendon)]
-    assert [mf.actuator(i).trntype for i in range(mf.nu)] == [ms.actuator(i).trntype for i in range(ms.nu)]
+    twin = [ED_TWIN] if ED_TWIN in fixed else []
+    assert [mf.tendon(i).name for i in range(mf.ntendon)] == [ms.tendon(i).name for i in range(ms.ntendon)] + twin
+    assert [mf.actuator(i).name for i in range(mf.nu)] == [ms.actuator(i).name for i in range(ms.nu)] + twin
+    assert [mf.actuator(i).trntype for i in range(mf.nu)] == [ms.actuator(i).trntype for i in range(ms.nu)] + [
+        mujoco.mjtTrn.mjTRN_TENDON] * len(twin)
+    if twin:  # the twin actuator is the ED's: same gear, range, gain and bias
+        for field in ("actuator_gear", "actuator_ctrlrange", "actuator_gainprm", "actuator_biasprm"):
+            np.testing.assert_array_equal(getattr(mf, field)[-1], getattr(mf, field)[C.TENDONS.index("ED")])
     qs = _grid(n_per_joint=7, margin_deg=-1.0)
     np.testing.assert_allclose(moment_arms_c(mf, qs), moment_arms_c(ms, qs), rtol=0, atol=1e-12)
     dt = ms.opt.timestep
@@ -275,3 +289,23 @@ def test_fixed_tendons_in_mjx_match_the_spatial_model():
     qs = np.asarray(rollout_jit(to_mjx(ms), jnp.asarray(forces)).q_rad)
     assert np.abs(qf - qs).max() < 1e-10, np.abs(qf - qs).max()
     assert np.abs(qs[-1] - qs[0]).max() > 0.1  # it moved
+
+
+def test_the_ed_is_split_only_where_that_is_exact():
+    """A passive force on the ED's whole length (here a spring) or a length-dependent
+    actuator bias does not split into the M-string's and the T-strings' parts: the ED then
+    stays one spatial tendon with one actuator."""
+    from mjx_finger.fixed_tendons import ED_TWIN, fix_affine_tendons, split_ed
+    from mjx_finger.model import load_spec
+    from mjx_finger.spec_edit import compile_spec
+
+    spring = load_spec()
+    spring.tendon("ED").stiffness = [50.0, 0.0, 0.0]
+    biased = load_spec()
+    biased.actuator("ED").biasprm = [0.0, -10.0] + [0.0] * (len(biased.actuator("ED").biasprm) - 2)
+    for spec in (spring, biased):
+        assert not split_ed(spec)
+        m = compile_spec(fix_affine_tendons(spec)[0])
+        assert (m.ntendon, m.nu) == (4, 4) and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, ED_TWIN) == -1
+    m = compile_spec(fix_affine_tendons(load_spec())[0])
+    assert (m.ntendon, m.nu) == (5, 5)

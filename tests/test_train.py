@@ -249,8 +249,9 @@ def test_non_finite_loss_stops_at_its_step_and_keeps_the_checkpoint(tmp_path, sm
 
 
 def test_training_simulates_with_fixed_tendons_unless_told_otherwise(tmp_path, small_reference):
-    """The trainer's model has FS, IO, FP as fixed tendons (the same finger, a cheaper
-    step); the twin it draws the video with, and --spatial-tendons, keep them spatial."""
+    """The trainer's model has FS, IO, FP and the ED's M-string as fixed tendons, the ED's
+    T-strings split off (the same finger, a cheaper step); the twin it draws the video
+    with, and --spatial-tendons, keep them spatial."""
     import mujoco
 
     from mjx_finger.train.__main__ import parse_args
@@ -262,7 +263,8 @@ def test_training_simulates_with_fixed_tendons_unless_told_otherwise(tmp_path, s
 
     cfg = _config(tmp_path / "run", small_reference, surgery=({"op": "cut", "tendon": "FS"},))
     assert cfg.fixed_tendons
-    assert fixed(_model(cfg, 0.001, False)) == ["FS", "IO", "FP"]
+    assert fixed(_model(cfg, 0.001, False)) == ["FS", "IO", "FP", "ED"]
+    assert _model(cfg, 0.001, False).actuator("ED_T").gainprm[0] == 1.0
     assert fixed(_model(cfg, 0.001, False, fixed_tendons=False)) == []
     assert _model(cfg, 0.001, False).actuator("FS").gainprm[0] == 0.0  # the surgery still applies
     assert parse_args(["grasp", "--out", "x"]).fixed_tendons
