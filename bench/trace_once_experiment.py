@@ -3,9 +3,13 @@
 letting it trace the Python step for the primal scan, the custom VJP's forward and the two
 tangent passes.  Prints trace / lower / compile seconds of the trainer's default gradient and
 its run time.  ``python bench/trace_once_experiment.py plain`` vs ``... cached``."""
-import sys, time
-sys.path.insert(0, '/work/main/bench'); sys.path.insert(0, '/work/main')
-import jax, jax.numpy as jnp
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "bench"), str(ROOT)]
+import jax  # noqa: E402
 from jax import tree_util as tu
 import gradient_iteration as G
 from mjx_finger import adjoint, sim
