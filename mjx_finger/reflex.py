@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger import constants as C
+from mjx_finger.fixed_tendons import finger_lengths, finger_tendon_ids
 
 KP_N_M = 5000.0
 """Default reflex stiffness: 5 N of extra tension per mm of stretch (about 8 N m/rad at the MCP)."""
@@ -76,8 +77,6 @@ def tendon_lengths_m(m: mujoco.MjModel, q_rad) -> np.ndarray:
         mujoco.mj_comPos(m, d)
         mujoco.mj_tendon(m, d)
         out[k] = d.ten_length
-    from mjx_finger.fixed_tendons import finger_lengths, finger_tendon_ids
-
     return finger_lengths(out, *finger_tendon_ids(m))
 
 

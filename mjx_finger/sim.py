@@ -269,8 +269,6 @@ def step_and_sample(mx, d0, ids: FingerIds, qpos, qvel, warm, ctrl, qfrc_applied
         d = d.replace(qfrc_applied=qfrc_applied)
     d = constraint_solve.step(mx, d)
     xz = jnp.concatenate([d.xpos[jnp.array(ids.joint_bodies)], d.site_xpos[ids.tip_site][None]], axis=0)[:, ::2]
-    if ids.ed_twin < 0:
-        return d, (qpos, qvel, xz, d.ten_length, d.actuator_force)
     return d, (qpos, qvel, xz, ids.lengths(d.ten_length), d.actuator_force[:len(C.TENDONS)])
 
 
@@ -350,9 +348,8 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
         out["qpos"].append(qpos)
         out["qvel"].append(qvel)
         out["xz"].append(np.concatenate([d.xpos[bodies], d.site_xpos[tip][None]])[:, ::2])
-        lengths = finger_lengths(d.ten_length, tendons, twin)
-        out["len"].append(lengths if twin >= 0 else d.ten_length.copy())
-        length_before, length = length, lengths
+        length_before, length = length, finger_lengths(d.ten_length, tendons, twin)
+        out["len"].append(length)
         out["force"].append(d.actuator_force[:len(C.TENDONS)].copy())
     qpos, qvel = np.array(out["qpos"]), np.array(out["qvel"])
     xz = np.array(out["xz"])

@@ -219,8 +219,8 @@ def test_refsafe_off_keeps_the_limit_stiffness_at_a_2ms_step():
 
 # --- fixed tendons (load_model(fixed_tendons=True)): the same finger, a cheaper step ---------
 
-def _fixed_and_spatial(**options):
-    return load_model(fixed_tendons=True, **options), load_model(**options)
+def _fixed_and_spatial(split_ed: bool = True, **options):
+    return load_model(fixed_tendons=True, split_ed=split_ed, **options), load_model(**options)
 
 
 def _tendon_types(m):
@@ -249,9 +249,7 @@ def test_fixed_tendons_give_the_same_finger(options, fixed):
     from mjx_finger.fixed_tendons import ED_TWIN
     from mjx_finger.sim import rollout_c
 
-    options = dict(options)
-    split = options.pop("split_ed", True)
-    mf, ms = load_model(fixed_tendons=True, split_ed=split, **options), load_model(**options)
+    mf, ms = _fixed_and_spatial(**options)
     assert _tendon_types(mf) == fixed
     assert not any(_tendon_types(ms).values())
     twin = [ED_TWIN] if ED_TWIN in fixed else []
