@@ -476,7 +476,7 @@ def ctrnn_tip_error_vs_fine(dt_s: float, fine_dt_s: float = 1e-4, duration_s: fl
 # ---------------------------------------------------------------------------
 def section_iteration(repeats: int, variants=("pipeline", "jacobian", "remat", "fwdjac")) -> dict:
     m, target, ctrl, p = grasp_problem()
-    fns, compile_s = {}, {}
+    fns = {}
     for v in variants:
         fns[f"mjx_{v}"] = jax.jit(jax.value_and_grad(mjx_loss_fn(m, target, ctrl, v)))
     fns["thesis_reference"] = jax.jit(jax.value_and_grad(reference_loss_fn(m, target, ctrl)))

@@ -6,7 +6,7 @@ fine-tuned, and robustness against the open-loop spline (docs/policy.md).
 
 * held-out: the movements of the policy's own held-out seed (its ``policy.json`` meta),
   tracked from their start states: median, 90th percentile, worst fingertip RMSE;
-* thesis tasks (grasp, sine, circle_1s, step) zero-shot, then after ``--fine-tune`` Adam
+* thesis tasks (grasp, sine, circle (1.5 s), circle_1s, step) zero-shot, then after ``--fine-tune`` Adam
   steps on each (``python -m train track --fine-tune``);
 * robustness: on each task, the finger with joint damping and phalanx masses 20 % up, and
   20 % down, and a 5 ms push mid-movement (every joint, ``--push-nm`` N m): the policy's
@@ -27,7 +27,7 @@ import numpy as np
 
 import mjx_finger  # noqa: F401
 
-TASKS = ("grasp", "sine", "circle_1s", "step")
+TASKS = ("grasp", "sine", "circle", "circle_1s", "step")
 PERTURBATIONS = {
     "nominal": {},
     "damping, masses +20 %": {"damping_scale": 1.2, "mass_scale": 1.2},
@@ -82,7 +82,8 @@ def main(argv=None) -> int:
     if "heldout" not in skip:
         cfg = meta.get("config", {})
         seed, n_test = cfg.get("seed", 0) + 1_000_003, cfg.get("n_test", 64)
-        moves = sample_movements(m, n_test, seed, MovementDistribution())
+        dist = MovementDistribution(posture_fraction=cfg.get("posture_fraction", 0.0))  # the policy's own stream
+        moves = sample_movements(m, n_test, seed, dist)
         t0 = time.perf_counter()
         r = track_rmse_m(m, policy, params, moves)
         res["heldout"] = {**summary_mm(r), "seed": seed, "wall_s": time.perf_counter() - t0}

@@ -63,13 +63,13 @@ if _user_gl is not None and _user_gl.strip().lower() not in _MUJOCO_GL_ACCEPTS:
 _printed = _io.StringIO()
 with _contextlib.redirect_stdout(_printed):
     try:
-        import mujoco.mjx as _mjx  # noqa: E402,F401
+        import mujoco.mjx as _mjx  # noqa: E402  (for its side effect: the import prints the message)
     finally:
         if _user_gl is not None:
             _os.environ["MUJOCO_GL"] = _user_gl
 for _line in _printed.getvalue().splitlines():
     if not _line.startswith(OPTIONAL_BACKEND_MESSAGES):
         print(_line)
-del _printed
+del _printed, _mjx
 
 __version__ = "0.1.0"

@@ -204,18 +204,28 @@ def split_ed(spec: mujoco.MjSpec, tol_m: float = ARM_TOLERANCE_M) -> bool:
     and actuator :data:`ED_TWIN`) where that is exact and the M-string is affine in the
     joint angles (so that :func:`fix_affine_tendons` then makes it a fixed tendon); returns
     whether it split."""
+    return _split_ed_fitted(spec, tol_m) is not None
+
+
+def _split_ed_fitted(spec: mujoco.MjSpec, tol_m: float
+                     ) -> tuple[mujoco.MjModel, dict[str, tuple[np.ndarray, float, float]]] | None:
+    """:func:`split_ed`, returning where it split the compiled trial model and its
+    :func:`tendon_affine_fits` (else None): the trial is ``spec`` as the split leaves it, so
+    :func:`fix_affine_tendons` uses them instead of compiling and fitting it again."""
     from mjx_finger.spec_edit import compile_spec
 
     cut = _ed_split_point(spec)
     if cut is None:
-        return False
+        return None
     trial = spec.copy()
     _apply_ed_split(trial, cut)
-    fit = tendon_affine_fits(compile_spec(trial)).get("ED")
+    m = compile_spec(trial)
+    fits = tendon_affine_fits(m)
+    fit = fits.get("ED")
     if fit is None or fit[2] > tol_m:
-        return False
+        return None
     _apply_ed_split(spec, cut)
-    return True
+    return m, fits
 
 
 def _ids(m, objtype, names) -> np.ndarray:
@@ -260,6 +270,14 @@ def actuator_force_columns(m) -> np.ndarray | None:
     return np.array([0, 1, 2, 3, 3])
 
 
+def max_forces_n(m):
+    """The four finger tendons' tension limits ``[4]`` (N), in the order FS, IO, FP, ED: the
+    upper ends of their actuators' ``ctrlrange`` in a ``mujoco.MjModel`` or an ``mjx.Model``
+    (numpy or jax, as the model holds them).  After :func:`split_ed` the fifth actuator
+    :data:`ED_TWIN` copies the ED's range, so these four are all the limits there are."""
+    return m.actuator_ctrlrange[:len(C.TENDONS), 1]
+
+
 def ctrl_from_forces(forces_n, columns: np.ndarray | None):
     """Actuator controls ``[..., nu]`` from the four tensions ``[..., 4]`` (N)."""
     return forces_n if columns is None else forces_n[..., columns]
@@ -277,10 +295,12 @@ def fix_affine_tendons(spec: mujoco.MjSpec, tol_m: float = ARM_TOLERANCE_M, spli
     """
     from mjx_finger.spec_edit import compile_spec
 
-    if split:
-        split_ed(spec, tol_m)
-    m = compile_spec(spec.copy())
-    fits = {name: fit for name, fit in tendon_affine_fits(m).items() if fit[2] <= tol_m}
+    fitted = _split_ed_fitted(spec, tol_m) if split else None
+    if fitted is None:
+        m = compile_spec(spec.copy())
+        fitted = m, tendon_affine_fits(m)
+    m, fits = fitted
+    fits = {name: fit for name, fit in fits.items() if fit[2] <= tol_m}
     tendons = list(spec.tendons)
     names = [t.name for t in tendons]
     converted = [n for n in names if n in fits]

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger import constants as C
+from mjx_finger.fixed_tendons import max_forces_n
 
 
 def planar_tip(q_rad, lengths_m=C.LENGTHS_M) -> np.ndarray:
@@ -131,8 +132,7 @@ def tendon_forces_for_torques(m: mujoco.MjModel, q_rad, tau, *, max_force_n=None
     """
     from mjx_finger.moment_arms import moment_arms_c
 
-    upper = np.broadcast_to(np.asarray(max_force_n if max_force_n is not None else m.actuator_ctrlrange[:len(C.TENDONS), 1],
-                                       dtype=float), (4,))
+    upper = np.broadcast_to(np.asarray(max_force_n if max_force_n is not None else max_forces_n(m), dtype=float), (4,))
     tau = np.asarray(tau, dtype=float)
     A = np.transpose(moment_arms_c(m, q_rad), (0, 2, 1))  # [T, 3 joints, 4 tendons]: N m per N
     F = np.empty((len(tau), 4))
@@ -309,4 +309,4 @@ def low_force_initial_forces(m: mujoco.MjModel, target, headroom_n: float = 1.5)
     tail, where its gradient is ~30x smaller than 1.5 N inside."""
     q = low_force_path(m, np.asarray(target.tip_xz_m))
     forces = tendon_forces_for_torques(m, q, inverse_dynamics_torques(m, q))
-    return np.clip(forces, headroom_n, m.actuator_ctrlrange[:len(C.TENDONS), 1] - headroom_n)
+    return np.clip(forces, headroom_n, max_forces_n(m) - headroom_n)

@@ -10,6 +10,22 @@ of up to ``lead_in_s`` (a random posture, moving).  Durations are uniform in
 ``duration_s``.  Every movement is simulated with C MuJoCo on the given model, so each
 is reachable by construction.
 
+A second family, the *posture-seeking* movements (a fraction ``posture_fraction`` of the
+draws), reaches the postures that independent random tensions almost never make: the
+claw-like ones with the MCP extended and the PIP and DIP flexed, where the left half of
+the thesis' circle lies (independent tensions come no closer than 46 mm to it; flexing
+the distal joints against an extended MCP needs the four tensions balanced, not drawn
+apart).  Each such movement follows a random smooth joint-space target ``q*(t)`` (a
+Catmull-Rom spline through joint angles drawn uniformly inside the joint limits less
+``posture_margin_deg``, ``posture_knots_per_s`` apart) under a feedback force law,
+simulated with C MuJoCo step by step: each step's joint torques
+``K (q* - q) + gravity(q)`` (``posture_gain_nm_per_rad``, gravity from
+:func:`mjx_finger.inverse.quasi_static_torques`) become the tensions of least norm in
+``[0, max_force_n]`` that make them with the step's moment arms
+(:func:`mjx_finger.inverse.tension_cost`).  The finger lags its target (by ~20 deg); the
+movement is the path the model makes under those tensions, so it is reachable by
+construction like the first family, and its tensions are recorded the same way.
+
 Movements are drawn from a seed; the policy trainer keeps the training seed and the
 held-out seed apart (``mjx_finger.train.policy``).
 """
@@ -38,6 +54,19 @@ class MovementDistribution:
     rest_start_fraction: float = 0.25
     lead_in_s: float = 0.5
     max_force_n: float = C.MAX_TENDON_FORCE_N
+    posture_fraction: float = 0.0
+    posture_knots_per_s: float = 3.0
+    posture_gain_nm_per_rad: tuple[float, float, float] = (1.0, 0.6, 0.3)
+    posture_margin_deg: float = 5.0
+
+    def validate(self) -> None:
+        if not 0.0 <= self.posture_fraction <= 1.0:
+            raise ValueError(f"posture_fraction must be in [0, 1], got {self.posture_fraction}")
+        lo, hi = self.duration_s
+        if not 0 < lo <= hi:
+            raise ValueError(f"duration_s must be 0 < low <= high, got {self.duration_s}")
+        if self.knots_per_s <= 0 or self.posture_knots_per_s <= 0:
+            raise ValueError("knots_per_s and posture_knots_per_s must be > 0")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,16 +112,70 @@ def random_forces(rng: np.random.Generator, n_steps: int, dist: MovementDistribu
     return dist.max_force_n / (1.0 + np.exp(-catmull_rom_basis(n_steps, n_knots) @ logits))
 
 
+def random_joint_targets(rng: np.random.Generator, m: mujoco.MjModel, n_steps: int,
+                         dist: MovementDistribution) -> np.ndarray:
+    """One random smooth joint-space target ``[n_steps, 3]`` (rad) inside the finger's joint
+    limits less ``dist.posture_margin_deg`` (the posture-seeking family's ``q*``)."""
+    jnt = [m.joint(j).id for j in C.JOINTS]
+    margin = np.radians(dist.posture_margin_deg)
+    lo, hi = m.jnt_range[jnt, 0] + margin, m.jnt_range[jnt, 1] - margin
+    n_knots = max(4, int(round((n_steps - 1) * dist.dt_s * dist.posture_knots_per_s)) + 1)
+    knots = rng.uniform(lo, hi, size=(n_knots, 3))
+    return np.clip(catmull_rom_basis(n_steps, n_knots) @ knots, lo, hi)
+
+
+def posture_seeking_rollout(m: mujoco.MjModel, q_target_rad: np.ndarray, dist: MovementDistribution):
+    """Simulate ``B`` movements under the posture-seeking force law (module docstring) from the
+    straight finger at rest, all in lockstep with C MuJoCo: ``(qpos [B, T, nq], qvel [B, T, nv],
+    forces [B, T, 4])``, sample ``k`` the state at ``k dt`` and the tensions applied during step ``k``.
+
+    ``q_target_rad``: ``[B, T, 3]`` joint-space targets (rad)."""
+    from mjx_finger.fixed_tendons import finger_lengths, finger_tendon_ids
+    from mjx_finger.inverse import quasi_static_torques, tension_cost
+
+    n_moves, n_steps, _ = q_target_rad.shape
+    qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
+    dofs = [m.joint(j).dofadr[0] for j in C.JOINTS]
+    tendons, twin = finger_tendon_ids(m)
+    columns = actuator_force_columns(m)
+    gain = np.asarray(dist.posture_gain_nm_per_rad, dtype=float)
+    datas = [mujoco.MjData(m) for _ in range(n_moves)]
+    qpos = np.empty((n_moves, n_steps, m.nq))
+    qvel = np.empty((n_moves, n_steps, m.nv))
+    forces = np.empty((n_moves, n_steps, len(C.TENDONS)))
+    jac = np.zeros((m.ntendon, m.nv))
+    arms = np.empty((n_moves, len(C.JOINTS), len(C.TENDONS)))  # N m per N
+    for k in range(n_steps):
+        for i, d in enumerate(datas):
+            mujoco.mj_forward(m, d)  # the tendon Jacobian at this state
+            mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+            arms[i] = -finger_lengths(jac[:, dofs].T, tendons, twin)
+            qpos[i, k], qvel[i, k] = d.qpos, d.qvel
+        q = qpos[:, k][:, qadr]
+        tau = gain * (q_target_rad[:, k] - q) + quasi_static_torques(q, np.zeros_like(q))
+        f, _ = tension_cost(arms, tau, max_force_n=dist.max_force_n)
+        forces[:, k] = np.clip(f, 0.0, dist.max_force_n)
+        ctrl = ctrl_from_forces(forces[:, k], columns)
+        for i, d in enumerate(datas):
+            d.ctrl[:] = ctrl[i]
+            mujoco.mj_step(m, d)
+    return qpos, qvel, forces
+
+
 def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistribution = MovementDistribution(),
                      progress: bool = False) -> Movements:
     """``n`` movements drawn from ``dist`` with ``seed``, simulated with C MuJoCo on ``m``
-    (``mujoco.rollout``: all of them in one call per round, no Python per step).  A draw
-    whose simulation diverges (none at the defaults) is drawn again."""
+    (the random-tension family with ``mujoco.rollout``, all of them in one call per round;
+    the posture-seeking family step by step in lockstep).  A draw whose simulation
+    diverges (none at the defaults) is drawn again.  With ``posture_fraction`` 0 the
+    draws are those of the random-tension family alone (the same stream as before the
+    second family existed)."""
     from mujoco import rollout
 
     from mjx_finger.policy import fingertip_xz_m
     from mjx_finger.sim import MAX_JOINT_SPEED_RAD_S
 
+    dist.validate()
     if abs(m.opt.timestep - dist.dt_s) > 1e-12:
         raise ValueError(f"the model's timestep {m.opt.timestep} s differs from the distribution's {dist.dt_s} s")
     if m.nq != 3:
@@ -107,25 +190,41 @@ def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistrib
     mujoco.mj_getState(m, data, state0, spec)
     rows = []
     while len(rows) < n:
-        draws = []
+        draws = []  # (n_lead, n_move, forces or None, joint targets or None)
         for _ in range(n - len(rows)):
             n_move = int(round(rng.uniform(lo, hi) / dist.dt_s)) + 1
             n_lead = 0 if rng.random() < dist.rest_start_fraction else int(rng.integers(1, int(dist.lead_in_s / dist.dt_s)))
-            draws.append((n_lead, n_move, random_forces(rng, n_lead + n_move, dist)))
-        width = max(a + b for a, b, _ in draws)
-        ctrl = np.stack([np.concatenate([f, np.repeat(f[-1:], width - len(f), axis=0)]) for *_, f in draws])
-        states, _ = rollout.rollout(m, data, np.repeat(state0[None], len(draws), axis=0),
-                                    ctrl_from_forces(ctrl, actuator_force_columns(m)))
-        # states[:, k] is the state after step k; prepend the start: sample k = the state at k dt
-        qpos = np.concatenate([np.repeat(state0[None, None, 1:1 + m.nq], len(draws), 0), states[:, :, 1:1 + m.nq]], 1)
-        qvel = np.concatenate([np.repeat(state0[None, None, 1 + m.nq:1 + m.nq + m.nv], len(draws), 0),
-                               states[:, :, 1 + m.nq:1 + m.nq + m.nv]], 1)
-        for j, (n_lead, n_move, forces) in enumerate(draws):
+            if dist.posture_fraction > 0 and rng.random() < dist.posture_fraction:
+                draws.append((n_lead, n_move, None, random_joint_targets(rng, m, n_lead + n_move, dist)))
+            else:
+                draws.append((n_lead, n_move, random_forces(rng, n_lead + n_move, dist), None))
+        width = max(a + b for a, b, *_ in draws)
+        qpos = np.empty((len(draws), width, m.nq))
+        qvel = np.empty((len(draws), width, m.nv))
+        forces = np.empty((len(draws), width, len(C.TENDONS)))
+        tension = [j for j, dr in enumerate(draws) if dr[2] is not None]
+        seeking = [j for j, dr in enumerate(draws) if dr[3] is not None]
+        if tension:
+            ctrl = np.stack([np.concatenate([f, np.repeat(f[-1:], width - len(f), axis=0)])
+                             for *_, f, _ in (draws[j] for j in tension)])
+            states, _ = rollout.rollout(m, data, np.repeat(state0[None], len(tension), axis=0),
+                                        ctrl_from_forces(ctrl, actuator_force_columns(m)))
+            # states[:, k] is the state after step k; prepend the start: sample k = the state at k dt
+            qpos[tension] = np.concatenate([np.repeat(state0[None, None, 1:1 + m.nq], len(tension), 0),
+                                            states[:, :-1, 1:1 + m.nq]], 1)
+            qvel[tension] = np.concatenate([np.repeat(state0[None, None, 1 + m.nq:1 + m.nq + m.nv], len(tension), 0),
+                                            states[:, :-1, 1 + m.nq:1 + m.nq + m.nv]], 1)
+            forces[tension] = ctrl
+        if seeking:
+            targets = np.stack([np.concatenate([q, np.repeat(q[-1:], width - len(q), axis=0)])
+                                for *_, q in (draws[j] for j in seeking)])
+            qpos[seeking], qvel[seeking], forces[seeking] = posture_seeking_rollout(m, targets, dist)
+        for j, (n_lead, n_move, *_) in enumerate(draws):
             s = slice(n_lead, n_lead + n_move)
             q, qd = qpos[j, s], qvel[j, s]
             if not (np.all(np.isfinite(q)) and np.all(np.abs(qd) <= MAX_JOINT_SPEED_RAD_S)):
                 continue  # diverged: drawn again
-            rows.append((n_move, q[0], qd[0], fingertip_xz_m(q, lengths, xp=np), q, qd, forces[s]))
+            rows.append((n_move, q[0], qd[0], fingertip_xz_m(q, lengths, xp=np), q, qd, forces[j, s]))
     rows = rows[:n]
 
     def pad(x):

@@ -77,8 +77,6 @@ class FingerParams(NamedTuple):
     def from_mjmodel(cls, m) -> "FingerParams":
         """The parameters a compiled finger ``mujoco.MjModel`` actually uses (e.g. the
         XML's 6-digit inertias, or a ``load_model(masses_kg=...)`` variant)."""
-        import mujoco  # noqa: F401  (only needed here)
-
         bodies = [m.body(b) for b in C.BODIES]
         lengths = (float(m.body("middle").pos[0]), float(m.body("distal").pos[0]), float(m.site("fingertip").pos[0]))
         inertias = []

@@ -28,7 +28,8 @@ from mujoco import mjx
 from mjx_finger import constants as C
 from mjx_finger import constraint_solve
 from mjx_finger.adjoint import DEFAULT_CHUNK, scan_with_jacobian_vjp
-from mjx_finger.fixed_tendons import actuator_force_columns, ctrl_from_forces, finger_lengths, finger_tendon_ids
+from mjx_finger.fixed_tendons import (actuator_force_columns, ctrl_from_forces, finger_lengths, finger_tendon_ids,
+                                      max_forces_n)
 from mjx_finger.trajectory import Trajectory
 
 KEY_JOINT = "key"
@@ -187,7 +188,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
     qvel0 = d0.qvel if qvel0 is None else jnp.asarray(qvel0, d0.qvel.dtype)
 
     ids = FingerIds.of(mx)
-    max_force = mx.actuator_ctrlrange[:len(C.TENDONS), 1]
+    max_force = max_forces_n(mx)
 
     def step(args, carry, ctrl, k):
         mx, reflex, d0 = args
@@ -328,7 +329,7 @@ def rollout_c(m: mujoco.MjModel, forces_n, qpos0=None, qvel0=None,
     columns = actuator_force_columns(m)
     if reflex is not None:
         reflex = reflex.to_numpy()
-        max_force = m.actuator_ctrlrange[:len(C.TENDONS), 1]
+        max_force = max_forces_n(m)
     length = length_before = np.zeros(len(tendons))
     for k, ctrl in enumerate(f):
         if reflex is not None:

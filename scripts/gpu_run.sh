@@ -6,6 +6,7 @@
 #                                    # the C peer on that host; python -m train step --seeds K, K = 1, 8, 64
 #   bash scripts/gpu_run.sh smoke | bench # the two halves of first
 #   bash scripts/gpu_run.sh second   # policy training throughput (batch 512 and 16); K = 512
+#   bash scripts/gpu_run.sh posture  # the policy trained on the mixed movement distribution
 #
 # Run from the repo root on the device machine with `.whl` (mujoco, mujoco-core, mujoco-studio,
 # mujoco-mjx, trimesh, glfw, pyopengl wheels for cp312) and `.gl` (EGL loader debs) carried; the
@@ -86,6 +87,13 @@ third)  # what a 10-minute call that already ran bench leaves: K = 64, then poli
   timeout 230 python3 -m train policy --out /tmp/policy_b512 --n-train 1024 --n-test 64 --bc-steps 300 \
     --steps 20 --batch 512 --window-steps 400 --checkpoint-every 100 --quiet
   cp /tmp/policy_b512/metrics.json "$OUT/policy_b512_metrics.json" 2>/dev/null
+  ;;
+posture)  # the policy on the mixed movements (half posture-seeking, mjx_finger.movements), one call
+  timeout 590 python3 -m train policy --out /tmp/policy_posture --n-train 1024 --n-test 64 --bc-steps 1000 \
+    --steps 400 --batch 512 --window-steps 400 --checkpoint-every 50 --posture-fraction 0.5 \
+    --time-budget 470 --finish-at-time-budget
+  mkdir -p "$OUT/policy_posture" && cp -r /tmp/policy_posture/*.json /tmp/policy_posture/*.png \
+    /tmp/policy_posture/policy "$OUT/policy_posture/" 2>/dev/null
   ;;
 policy)  # GPU policy training across a stop: --time-budget leaves a checkpoint, --resume finishes
   args="--out /tmp/policy_gpu --n-train 1024 --n-test 64 --bc-steps 1000 --steps 2000 --batch 512 \

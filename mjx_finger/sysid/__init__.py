@@ -25,19 +25,33 @@ one job each (pure functions over pytrees in the core):
 The names below are re-exported so ``from mjx_finger import sysid as S; S.fit(...)`` works.
 """
 
-from mjx_finger.identified import (  # noqa: F401
+from mjx_finger.identified import (
     CELLS, CROSSINGS, MJCF_LIMIT_TIMECONST_S, OPTIONAL_PARAMS, PARAM_SPECS, Spec, SysidError, base_spec,
     build_spec, check_params, load_identified_model, params_from_file, params_json, thesis_values,
     write_identified,
 )
-from mjx_finger.sysid.adam import fit  # noqa: F401
-from mjx_finger.sysid.batch import IPJ_DURATION_S, IPJ_FORCES_N, Batch, ipj_rms_deg, make_batch  # noqa: F401
-from mjx_finger.sysid.cli import main  # noqa: F401
-from mjx_finger.sysid.mjx_model import Index, Problem, apply_params, rollout_samples, with_invweight0  # noqa: F401
-from mjx_finger.sysid.objective import METRICS, FitConfig, loss_fn  # noqa: F401
-from mjx_finger.sysid.reparam import START_FRACTION_MIN, START_FRACTION_NEAR, from_raw, regulariser, to_raw  # noqa: F401
-from mjx_finger.sysid.scoring import ipj_score, score, thesis_ipj_rms_deg  # noqa: F401
-from mjx_finger.tendon_drive import (  # noqa: F401
+from mjx_finger.sysid.adam import fit
+from mjx_finger.sysid.batch import IPJ_DURATION_S, IPJ_FORCES_N, Batch, ipj_rms_deg, make_batch
+from mjx_finger.sysid.cli import main
+from mjx_finger.sysid.mjx_model import Index, Problem, apply_params, rollout_samples, with_invweight0
+from mjx_finger.sysid.objective import METRICS, FitConfig, loss_fn
+from mjx_finger.sysid.reparam import START_FRACTION_MIN, START_FRACTION_NEAR, from_raw, regulariser, to_raw
+from mjx_finger.sysid.scoring import ipj_score, score, thesis_ipj_rms_deg
+from mjx_finger.tendon_drive import (
     SHEATH_FRICTIONLOSS_FLOOR_N, SheathHookC, cell_forces_of_model, sheath_frictionloss, sheath_hook_c,
     sheath_mu_of_model, substep_forces, timed_force_rows,
 )
+
+__all__ = [
+    # the re-exported names
+    "CELLS", "CROSSINGS", "MJCF_LIMIT_TIMECONST_S", "OPTIONAL_PARAMS", "PARAM_SPECS", "Spec", "SysidError",
+    "base_spec", "build_spec", "check_params", "load_identified_model", "params_from_file", "params_json",
+    "thesis_values", "write_identified", "fit", "IPJ_DURATION_S", "IPJ_FORCES_N", "Batch", "ipj_rms_deg",
+    "make_batch", "main", "Index", "Problem", "apply_params", "rollout_samples", "with_invweight0", "METRICS",
+    "FitConfig", "loss_fn", "START_FRACTION_MIN", "START_FRACTION_NEAR", "from_raw", "regulariser", "to_raw",
+    "ipj_score", "score", "thesis_ipj_rms_deg", "SHEATH_FRICTIONLOSS_FLOOR_N", "SheathHookC", "cell_forces_of_model",
+    "sheath_frictionloss", "sheath_hook_c", "sheath_mu_of_model", "substep_forces", "timed_force_rows",
+    # the submodules (so that pdoc still documents each of them)
+    "adam", "batch", "cli", "freeset", "lm", "mjx_model", "objective", "reparam", "report", "residuals", "scoring",
+    "selection", "uncertainty",
+]

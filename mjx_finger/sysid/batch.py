@@ -7,11 +7,13 @@
 from __future__ import annotations
 
 import dataclasses
+import pathlib
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_finger import data as D
 from mjx_finger.identified import SysidError
 from mjx_finger.tendon_drive import timed_force_rows
 
@@ -33,6 +35,14 @@ class Batch:
     n_steps: int
     ipj: np.ndarray | None  # [K, 2] measured (PIP, DIP) deg, or None
     t_rows: np.ndarray | None = None  # [B, Nmax, 4] per-column row times (time-stamp resampling), or None
+
+
+def load_fit_data(folder) -> tuple[dict[str, D.Recording], np.ndarray]:
+    """``(recordings, ipj)``: the recordings ``folder/<name>`` of :data:`mjx_finger.data.TRAJECTORIES`
+    (:func:`mjx_finger.data.load_recordings`) and the IPJ-coupling curve ``folder/IPJ_coupling``
+    (:func:`mjx_finger.data.load_ipj_coupling`), what the fitting CLIs read; raises
+    :class:`mjx_finger.data.DataError` where a file is missing or malformed."""
+    return D.load_recordings(folder), D.load_ipj_coupling(pathlib.Path(folder) / "IPJ_coupling")
 
 
 def make_batch(recordings, n_sub: int = 3, ipj=None, timed: bool = False, n_rows_max: int | None = None) -> Batch:

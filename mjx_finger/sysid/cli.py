@@ -18,7 +18,7 @@ from mjx_finger import data as D
 from mjx_finger.io_utils import DEFAULT_CACHE_DIR, enable_compilation_cache, write_json
 from mjx_finger.identified import SysidError, load_identified_model, params_from_file, write_identified
 from mjx_finger.sysid.adam import fit
-from mjx_finger.sysid.batch import make_batch
+from mjx_finger.sysid.batch import load_fit_data, make_batch
 from mjx_finger.sysid.mjx_model import Problem
 from mjx_finger.sysid.objective import METRICS, FitConfig
 from mjx_finger.sysid.scoring import ipj_score, score
@@ -70,8 +70,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
 
 
     try:
-        recs = D.load_recordings(args.data)
-        ipj = D.load_ipj_coupling(pathlib.Path(args.data) / "IPJ_coupling")
+        recs, ipj = load_fit_data(args.data)
     except D.DataError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -117,7 +116,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid") -> int:
                  "params": {k: v.tolist() for k, v in res["params"].items()}}
         summary["fits"][label] = entry
         write_json(sub / "history.json", res["history"])
-        print(f"  replay (C MuJoCo): " + ", ".join(f"{n} {s['rmse_m']:.4f} m (path {s['path_rmse_m']:.4f})"
+        print("  replay (C MuJoCo): " + ", ".join(f"{n} {s['rmse_m']:.4f} m (path {s['path_rmse_m']:.4f})"
                                                    for n, s in scores.items())
               + f"; IPJ {entry['ipj_rms_deg']:.2f} deg; {res['wall_s']:.0f} s")
     write_json(out / "summary.json", summary)

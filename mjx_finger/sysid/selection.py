@@ -76,6 +76,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
     from mjx_finger import data as D
     from mjx_finger.identified import load_identified_model, write_identified
     from mjx_finger.io_utils import DEFAULT_CACHE_DIR, enable_compilation_cache, write_json
+    from mjx_finger.sysid.batch import load_fit_data
     from mjx_finger.sysid.mjx_model import Problem
     from mjx_finger.sysid.scoring import ipj_score, score
 
@@ -114,8 +115,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.selection") -> int:
         ap.error("--iters and --refit-iters must be >= 1")
     enable_compilation_cache(args.cache_dir)
     try:
-        recs = D.load_recordings(args.data)
-        ipj = D.load_ipj_coupling(pathlib.Path(args.data) / "IPJ_coupling")
+        recs, ipj = load_fit_data(args.data)
     except D.DataError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

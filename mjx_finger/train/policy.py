@@ -58,6 +58,8 @@ class PolicyConfig:
         rate (warm-up, cosine decay to lr/20), windows per batch, window length (steps).
       effort_weight: weight of the mean squared tension (in units of the 40 N maximum).
       damping_scale, mass_scale: domain randomisation ranges (factors on the nominal).
+      posture_fraction: the share of posture-seeking movements in the training and
+        held-out sets (``mjx_finger.movements``; 0: random tensions only).
       gradient: the closed-loop rule, ``jacobian`` or ``reverse``.
       devices: split each batch over this many devices (None: 1; ``batch`` must be a
         multiple).
@@ -82,6 +84,7 @@ class PolicyConfig:
     effort_weight: float = 1e-3
     damping_scale: tuple[float, float] = (0.8, 1.2)
     mass_scale: tuple[float, float] = (0.8, 1.2)
+    posture_fraction: float = 0.5
     gradient: str = "jacobian"
     devices: int | None = None
     checkpoint_every: int = 25
@@ -102,12 +105,17 @@ class PolicyConfig:
                 raise ValueError(f"{name} must be 0 < low <= high, got {(lo, hi)}")
         if self.devices is not None and (self.devices < 1 or self.batch % self.devices):
             raise ValueError(f"--batch {self.batch} must be a multiple of --devices {self.devices}")
+        if not 0.0 <= self.posture_fraction <= 1.0:
+            raise ValueError(f"--posture-fraction must be in [0, 1], got {self.posture_fraction}")
         if self.gradient not in ("jacobian", "reverse"):
             raise ValueError(f"unknown gradient {self.gradient!r}; choose jacobian or reverse")
 
     @property
     def test_seed(self) -> int:
         return self.seed + 1_000_003
+
+    def movement_distribution(self) -> MovementDistribution:
+        return MovementDistribution(posture_fraction=self.posture_fraction)
 
     def policy(self) -> TrackingPolicy:
         return TrackingPolicy(hidden=self.hidden, mlp=tuple(self.mlp), lookahead_steps=tuple(self.lookahead_steps))
@@ -248,11 +256,12 @@ def track_rmse_m(m, policy, params, moves: Movements) -> np.ndarray:
     return np.array(out)
 
 
-THESIS_TASKS = ("grasp", "sine", "circle_1s", "step")
+THESIS_TASKS = ("grasp", "sine", "circle", "circle_1s", "step")
 
 
 def thesis_task_rmse_m(m, policy, params) -> dict[str, float]:
-    """The thesis' four tasks tracked from the straight finger at rest: fingertip RMSE (m)."""
+    """The thesis' tasks (the circle over 1.5 s and over the thesis' 1 s) tracked from the
+    straight finger at rest: fingertip RMSE (m)."""
     from mjx_finger.closed_loop import rollout_policy_c
     from mjx_finger.tasks import make_task
 
@@ -305,7 +314,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
         raise PolicyTrainingError("the policy is trained on the bare finger (3 joints)")
     mx = to_mjx(m)
     policy = config.policy()
-    dist = MovementDistribution()
+    dist = config.movement_distribution()
     train_moves = sample_movements(m, config.n_train, config.seed, dist, progress=progress)
     test_moves = sample_movements(m, config.n_test, config.test_seed, dist, progress=progress)
     lookahead = max(policy.lookahead_steps)
@@ -496,7 +505,7 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     for name in ("n_train", "n_test", "seed", "hidden", "bc_steps", "bc_batch", "steps", "batch", "window_steps",
                  "checkpoint_every", "devices"):
         ap.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name))
-    for name in ("bc_lr", "lr", "effort_weight"):
+    for name in ("bc_lr", "lr", "effort_weight", "posture_fraction"):
         ap.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name))
     ap.add_argument("--gradient", default=defaults.gradient, choices=["jacobian", "reverse"])
     ap.add_argument("--time-budget", type=float, dest="time_budget_s",
