@@ -1,6 +1,7 @@
 """The closed-loop tracking policy: network, closed-loop rollouts (MJX and C), its gradient
 against finite differences, the movement distribution, files, the trainer and ``track``."""
 
+import dataclasses
 import json
 
 import jax
@@ -101,6 +102,17 @@ def test_movements_are_reachable_reproducible_and_held_out_apart(fixed_model):
         n = a.n_samples[i]
         tr = rollout_c(fixed_model, a.forces_n[i, :n], qpos0=a.qpos0[i], qvel0=a.qvel0[i])
         np.testing.assert_allclose(tr.tip_xz_m, a.tip_xz_m[i, :n], atol=1e-12)
+    # the posture-seeking family: reproducible, within the tension limits, reachable the same way
+    mixed = dataclasses.replace(dist, posture_fraction=1.0, duration_s=(0.6, 0.8))
+    p = sample_movements(fixed_model, 4, seed=4, dist=mixed)
+    np.testing.assert_array_equal(p.tip_xz_m, sample_movements(fixed_model, 4, seed=4, dist=mixed).tip_xz_m)
+    assert np.all(p.forces_n >= 0) and np.all(p.forces_n <= 40)
+    for i in range(4):
+        n = p.n_samples[i]
+        tr = rollout_c(fixed_model, p.forces_n[i, :n], qpos0=p.qpos0[i], qvel0=p.qvel0[i])
+        np.testing.assert_allclose(tr.tip_xz_m, p.tip_xz_m[i, :n], atol=1e-9)
+    with pytest.raises(ValueError, match="posture_fraction"):
+        sample_movements(fixed_model, 1, seed=0, dist=dataclasses.replace(dist, posture_fraction=1.5))
 
 
 def test_policy_files_round_trip_and_bad_folders_are_clear_errors(small_policy, tmp_path):
@@ -144,10 +156,11 @@ def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_pat
 
 def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     """The shipped policy (models/policy), zero-shot with C MuJoCo in the loop, no compilation:
-    on 16 of its held-out movements and on the thesis' sudden force change.  Measured when it
-    was shipped (docs/policy.md): median 0.78 mm over these 16 (1.16 mm over all 64), the step
-    task 4.74 mm; the bounds, 2 mm and 8 mm, fail an untrained policy (15-70 mm) and a clearly
-    worse one."""
+    on 16 of its held-out movements (its own stream: the posture-seeking share of its
+    config) and on the thesis' sudden force change.  Measured when it was shipped
+    (docs/policy.md, stop 31): median 1.96 mm over these 16 (1.67 mm over all 64), the step
+    task 1.82 mm; the bounds, 3 mm and 4 mm, fail an untrained policy (15-70 mm) and the
+    policy shipped before it on the step (4.74 mm)."""
     from mjx_finger.movements import MovementDistribution, sample_movements
     from mjx_finger.policy import load_policy
     from mjx_finger.train.policy import track_rmse_m
@@ -157,13 +170,14 @@ def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     policy, params, meta = load_policy(SHIPPED_POLICY)
     m = Perturbation().model()
     seed = meta["config"]["seed"] + 1_000_003  # the held-out stream
-    rmse = track_rmse_m(m, policy, params, sample_movements(m, 16, seed, MovementDistribution()))
-    assert float(np.median(rmse)) < 2e-3, np.sort(rmse)
+    dist = MovementDistribution(posture_fraction=meta["config"]["posture_fraction"])
+    rmse = track_rmse_m(m, policy, params, sample_movements(m, 16, seed, dist))
+    assert float(np.median(rmse)) < 3e-3, np.sort(rmse)
     target, qpos0 = reference_of("step", m)
     ref = np.asarray(target.tip_xz_m)
     tr = rollout_policy_c(m, policy, params, ref, qpos0=qpos0)
     step_rmse = float(np.sqrt(np.mean(np.sum((np.asarray(tr.tip_xz_m) - ref) ** 2, axis=-1))))
-    assert step_rmse < 8e-3, step_rmse
+    assert step_rmse < 4e-3, step_rmse
 
 
 def test_track_bad_input_is_one_line_error(tmp_path, capsys):
@@ -189,4 +203,4 @@ def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_pat
     for f in ("metrics.json", "loss.png", "heldout_rmse.png", "checkpoint.npz", "checkpoint.json",
               "policy/policy.json", "policy/policy_params.npz"):
         assert (tmp_path / "full" / f).stat().st_size > 0, f
-    assert set(full["thesis_tasks_rmse_mm"]) == {"grasp", "sine", "circle_1s", "step"}
+    assert set(full["thesis_tasks_rmse_mm"]) == {"grasp", "sine", "circle", "circle_1s", "step"}

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from mjx_finger.io_utils import atomic_path, write_json
+from mjx_finger.io_utils import write_json
 from mjx_finger.movements import MovementDistribution, Movements, sample_movements, windows
 from mjx_finger.policy import TrackingPolicy, save_policy
 
