@@ -88,10 +88,10 @@ third)  # what a 10-minute call that already ran bench leaves: K = 64, then poli
     --steps 20 --batch 512 --window-steps 400 --checkpoint-every 100 --quiet
   cp /tmp/policy_b512/metrics.json "$OUT/policy_b512_metrics.json" 2>/dev/null
   ;;
-posture)  # the policy on the mixed movements (posture-seeking share POSTURE_FRACTION, default 0.5), one call
+posture)  # the policy on the mixed movements (posture-seeking share POSTURE_FRACTION, default 0.75), one call
   timeout 590 python3 -m train policy --out /tmp/policy_posture --n-train 1024 --n-test 64 --bc-steps 1000 \
-    --steps "${POLICY_STEPS:-400}" --batch 512 --window-steps 400 --checkpoint-every 50 \
-    --posture-fraction "${POSTURE_FRACTION:-0.5}" --time-budget "${POLICY_BUDGET:-470}" --finish-at-time-budget
+    --steps "${POLICY_STEPS:-600}" --batch 512 --window-steps 400 --checkpoint-every 50 \
+    --posture-fraction "${POSTURE_FRACTION:-0.75}" --time-budget "${POLICY_BUDGET:-480}" --finish-at-time-budget
   # few files: the device tool brings back a limited number
   mkdir -p "$OUT/policy_posture" && cp /tmp/policy_posture/metrics.json /tmp/policy_posture/loss.png \
     /tmp/policy_posture/policy/policy.json /tmp/policy_posture/policy/policy_params.npz "$OUT/policy_posture/"

@@ -84,7 +84,7 @@ class PolicyConfig:
     effort_weight: float = 1e-3
     damping_scale: tuple[float, float] = (0.8, 1.2)
     mass_scale: tuple[float, float] = (0.8, 1.2)
-    posture_fraction: float = 0.5
+    posture_fraction: float = 0.75
     gradient: str = "jacobian"
     devices: int | None = None
     checkpoint_every: int = 25
