@@ -204,3 +204,31 @@ def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_pat
               "policy/policy.json", "policy/policy_params.npz"):
         assert (tmp_path / "full" / f).stat().st_size > 0, f
     assert set(full["thesis_tasks_rmse_mm"]) == {"grasp", "sine", "circle", "circle_1s", "step"}
+
+
+def test_fine_tune_keeps_the_best_and_backs_off_a_step_that_overshoots(small_policy, fixed_model):
+    """``track.fine_tune``: the first entry of its history is the zero-shot closed-loop RMSE
+    (MJX), the returned parameters score the best entry (C MuJoCo agrees with MJX to 1e-9 m),
+    and a learning rate far too large cannot make the result worse than the start: every
+    overshooting step is undone and the rate halved."""
+    from mjx_finger.closed_loop import rollout_policy_c
+    from mjx_finger.train.track import fine_tune
+
+    policy, params = small_policy
+    ref = _grasp_reference(fixed_model, 60)
+    qpos0 = np.array(fixed_model.qpos0)
+
+    def c_rmse(p):
+        tr = rollout_policy_c(fixed_model, policy, p, ref, qpos0=qpos0)
+        return float(np.sqrt(np.mean(np.sum((np.asarray(tr.tip_xz_m) - ref) ** 2, axis=-1))))
+
+    zero_shot = c_rmse(params)
+    tuned, history = fine_tune(fixed_model, policy, params, ref, qpos0, steps=5, progress=False)
+    assert history[0] == pytest.approx(zero_shot, rel=1e-6)
+    assert c_rmse(tuned) == pytest.approx(min(history), rel=1e-6) and min(history) < 0.9 * zero_shot
+    wild, wild_history = fine_tune(fixed_model, policy, params, ref, qpos0, steps=5, lr=1e3, progress=False)
+    assert c_rmse(wild) <= zero_shot * (1 + 1e-9) and len(wild_history) == 5
+    # the overshoot is undone: the next evaluation is at the start again (plain Adam would go on from there)
+    assert wild_history[1] > wild_history[0] and wild_history[2] == pytest.approx(wild_history[0], rel=1e-12)
+    with pytest.raises(ValueError, match="learning rate"):
+        fine_tune(fixed_model, policy, params, ref, qpos0, steps=1, lr=0.0, progress=False)

@@ -98,10 +98,21 @@ def reference_of(name_or_file: str, m):
     return target, qpos0
 
 
-def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = 3e-4, progress: bool = True,
+FINE_TUNE_LR = 3e-3
+"""The fine-tuning's first Adam learning rate (see :func:`fine_tune`)."""
+
+FINE_TUNE_GROWTH = 1.25
+"""Learning-rate factor after each step that improves on the best (0.5 after one that does not)."""
+
+
+def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = FINE_TUNE_LR, progress: bool = True,
               push_qfrc=None):
     """``(params, rmse_per_step_m)``: ``steps`` Adam steps on this movement's closed-loop
-    fingertip MSE (MJX, the ``jacobian`` rule); the returned params are the best seen."""
+    fingertip MSE (MJX, the ``jacobian`` rule), one gradient each; the returned params are
+    the best seen.  A step whose loss is not below the best so far is undone (back to the
+    best parameters) and the learning rate halved: Adam at ``lr`` = 1e-2 finds the circle's
+    correction fastest but overshoots now and then (1e-2: 1.44 mm after 20 steps; 5e-3
+    without the safeguard jumped to 34 mm at step 9; 3e-4: 4.54 mm)."""
     import jax
     import jax.numpy as jnp
     import optax
@@ -111,6 +122,8 @@ def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = 
     from mjx_finger.sim import to_mjx
     from mjx_finger.train.traced import strong_dtypes
 
+    if lr <= 0:
+        raise ValueError(f"the fine-tuning learning rate must be > 0, got {lr}")
     mx = to_mjx(m)
     ref = jnp.asarray(reference_xz_m)
 
@@ -118,9 +131,10 @@ def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = 
         tr = rollout_policy(mx, policy, p, ref, qpos0=qpos0, push_qfrc=push_qfrc, gradient="jacobian")
         return jnp.mean(jnp.sum((tr.tip_xz_m - ref) ** 2, axis=-1)) / 1e-4
 
-    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
-    params = jax.device_put(strong_dtypes(jax.tree_util.tree_map(jnp.asarray, params)), jax.devices()[0])
-    state = jax.device_put(strong_dtypes(opt.init(params)), jax.devices()[0])
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.inject_hyperparams(optax.adam)(learning_rate=lr))
+    device = jax.devices()[0]
+    params = jax.device_put(strong_dtypes(jax.tree_util.tree_map(jnp.asarray, params)), device)
+    state = jax.device_put(strong_dtypes(opt.init(params)), device)
 
     @jax.jit
     def update(p, s):
@@ -128,16 +142,28 @@ def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = 
         upd, s = opt.update(g, s, p)
         return optax.apply_updates(p, upd), s, value
 
-    best, history = (np.inf, params), []
+    def with_lr(s, rate):
+        clip, adam = s
+        rate = jax.device_put(jnp.asarray(rate, dtype=adam.hyperparams["learning_rate"].dtype), device)
+        return clip, adam._replace(hyperparams={**adam.hyperparams, "learning_rate": rate})
+
+    best, history, rate, from_best = (np.inf, params), [], lr, False
     bar = tqdm(total=steps, disable=not progress, desc="track/fine-tune", unit="it")
     for _ in range(steps):
-        new, state, value = update(params, state)
+        new, state, value = update(params, state)  # value: the loss at params
         rmse = float(np.sqrt(1e-4 * float(value)))
         history.append(rmse)
-        if rmse < best[0]:
-            best = (rmse, params)
-        params = new
-        bar.set_postfix(rmse_mm=f"{1e3 * rmse:.2f}")
+        if rmse < best[0] or from_best:  # better, or the best itself again: take the step
+            if rmse < best[0]:
+                best = (rmse, params)
+                if not from_best:  # two good steps in a row: a longer one
+                    rate *= FINE_TUNE_GROWTH
+                    state = with_lr(state, rate)
+            params, from_best = new, False
+        else:  # no better than the best: back there, with a smaller step
+            rate *= 0.5
+            params, state, from_best = best[1], with_lr(state, rate), True
+        bar.set_postfix(rmse_mm=f"{1e3 * rmse:.2f}", lr=f"{rate:.1e}")
         bar.update(1)
     bar.close()
     return best[1], history
