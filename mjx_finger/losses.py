@@ -91,6 +91,16 @@ def fingertip_rmse_m(sim: Trajectory, target: Target):
     return jnp.sqrt(_mean((sim.tip_xz_m - target.tip_xz_m) ** 2, target))
 
 
+def fingertip_l4_m(sim: Trajectory, target: Target):
+    """(mean over samples of |sim - target|^4)^(1/4), metres (|.| the Euclidean x-z distance).
+
+    Weighs the worst part of the path more than the RMSE does (a soft maximum): where the
+    RMSE settles for a path that is good except in one stretch, this still pulls there.
+    """
+    dist2 = jnp.sum((sim.tip_xz_m - target.tip_xz_m) ** 2, axis=-1)
+    return jnp.sqrt(jnp.sqrt(_mean(dist2 ** 2, target)))
+
+
 def angle_rmse_rad(sim: Trajectory, target: Target):
     """RMS joint-angle error over samples and the three joints (rad)."""
     return jnp.sqrt(_mean((sim.q_rad - _need(target, "q_rad", "joint_angles")) ** 2, target))
@@ -134,6 +144,7 @@ def effort_rms_n(sim: Trajectory, target: Target):
 
 LOSSES = {
     "tip": fingertip_rmse_m,
+    "tip_l4": fingertip_l4_m,
     "angles": angles_velocities_rmse,
     "joint_angles": angle_rmse_rad,
     "positions": positions_rmse_m,

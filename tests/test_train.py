@@ -72,6 +72,12 @@ def test_losses_have_the_documented_values(finger_model):
     assert float(parse_loss("tip+2*joint_angles")(tr, target)) == pytest.approx(0.0, abs=1e-15)
     weighted = shifted.replace(weight=np.r_[np.ones(50), np.zeros(51)])
     assert float(fingertip_rmse_m(tr, weighted)) == pytest.approx(math.sqrt(12.5e-6))
+    # tip_l4: a constant 5 mm offset is 5 mm; one sample off by 10 mm of 101 weighs (1/101)^(1/4)
+    assert float(parse_loss("tip_l4")(tr, shifted)) == pytest.approx(0.005, rel=1e-12)
+    spike = Target(time_s=target.time_s, tip_xz_m=np.asarray(target.tip_xz_m).copy())
+    spike.tip_xz_m[40] += [0.0, 0.01]
+    assert float(parse_loss("tip_l4")(tr, spike)) == pytest.approx(0.01 / 101 ** 0.25, rel=1e-12)
+    assert float(parse_loss("tip_l4")(tr, spike)) > 2 * math.sqrt(2) * float(fingertip_rmse_m(tr, spike))
 
 
 @pytest.mark.parametrize("spec, match", [("tipp", "unknown loss 'tipp'"), ("x*tip", "bad weight")])
