@@ -4,7 +4,11 @@ forward scan (the primal steps, keeping the carries) and the ``jacobian`` rule's
 forward-mode passes (qpos alone; qvel, warm start and forces together), each over all
 steps (``adjoint._step_jacobians``'s chunked vmap).  Prints trace / lower / compile seconds.
 
-    python bench/compile_parts_experiment.py full|forward|qpos|rest [--chunk 64]
+    python bench/compile_parts_experiment.py full|forward|qpos|rest [--chunk 64] [--no-solver-iterations]
+
+``--no-solver-iterations`` replaces MJX's constraint solver by "the warm start is the
+solution" (values wrong, structure the same less the Newton iterations): how much of the
+compile the solver's while-loops are.
 
 Run two at a time at most on the 2-core VM (each compile is single-threaded mostly).
 """
@@ -40,7 +44,19 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("part", choices=["full", "forward", "qpos", "rest"])
     ap.add_argument("--chunk", type=int, default=adjoint.DEFAULT_CHUNK)
+    ap.add_argument("--no-solver-iterations", action="store_true")
     args = ap.parse_args()
+    if args.no_solver_iterations:
+        from mjx_finger import constraint_solve as cs
+
+        def warm_start_as_solution(m, d):
+            impl = d._impl
+            qacc = d.qacc_warmstart
+            zones = cs._zones(d, impl.efc_J @ qacc - impl.efc_aref)
+            _, force, qfrc = cs._residual_and_force(m, d, qacc, zones)
+            return d.tree_replace({"qacc": qacc, "_impl.efc_force": force, "qfrc_constraint": qfrc})
+
+        cs._solver.solve = warm_start_as_solution
     m, target, ctrl, p = G.grasp_problem(fixed_tendons=True)
     loss = G.mjx_loss_fn(m, target, ctrl, "jacobian")
     if args.part == "full":
