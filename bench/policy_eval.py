@@ -70,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--push-nm", type=float, default=0.3)
     ap.add_argument("--spline-runs", help="folder with TASK/params.npz of spline runs (default: train them)")
     ap.add_argument("--cache-dir", default=str(pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"))
+    ap.add_argument("--heldout-share", type=float, default=None,
+                    help="posture-seeking share of the held-out movements (default: the policy's own, from its "
+                         "config; 0 = the random-tension family alone)")
     ap.add_argument("--skip", default="", help="comma-separated parts to skip: heldout,fine_tune,robustness")
     ap.add_argument("--out", default="bench/results/policy_eval.json")
     args = ap.parse_args(argv)
@@ -82,11 +85,12 @@ def main(argv=None) -> int:
     if "heldout" not in skip:
         cfg = meta.get("config", {})
         seed, n_test = cfg.get("seed", 0) + 1_000_003, cfg.get("n_test", 64)
-        dist = MovementDistribution(posture_fraction=cfg.get("posture_fraction", 0.0))  # the policy's own stream
+        share = cfg.get("posture_fraction", 0.0) if args.heldout_share is None else args.heldout_share
+        dist = MovementDistribution(posture_fraction=share)  # default: the policy's own stream
         moves = sample_movements(m, n_test, seed, dist)
         t0 = time.perf_counter()
         r = track_rmse_m(m, policy, params, moves)
-        res["heldout"] = {**summary_mm(r), "seed": seed, "wall_s": time.perf_counter() - t0}
+        res["heldout"] = {**summary_mm(r), "seed": seed, "posture_share": share, "wall_s": time.perf_counter() - t0}
         print(f"held-out (n = {n_test}, seed {seed}): median {res['heldout']['median_mm']:.2f} mm, "
               f"p90 {res['heldout']['p90_mm']:.2f}, worst {res['heldout']['worst_mm']:.2f}", flush=True)
 
