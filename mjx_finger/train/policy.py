@@ -502,12 +502,26 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     ap.add_argument("--out", required=True, help="run folder (metrics.json, plots, checkpoint, policy/)")
     ap.add_argument("--resume", action="store_true", help="continue from DIR's checkpoint")
     defaults = PolicyConfig(out="")
+    helps = {
+        "n_train": "training movements", "n_test": "held-out movements (their own seed, never trained on)",
+        "seed": "seed of the movements, windows and initialisation", "hidden": "recurrent units",
+        "bc_steps": "behaviour-cloning Adam steps (0: none)", "bc_batch": "windows per cloning batch",
+        "steps": "policy-gradient Adam steps", "batch": "closed-loop windows per policy-gradient batch",
+        "window_steps": "window length (control steps)", "checkpoint_every": "policy-gradient steps between checkpoints",
+        "devices": "split each batch over this many devices", "bc_lr": "cloning peak learning rate",
+        "lr": "policy-gradient peak learning rate", "effort_weight": "weight of the mean squared tension (per 40 N)",
+        "posture_fraction": "share of posture-seeking movements (docs/policy.md; 0: random tensions only)",
+    }
     for name in ("n_train", "n_test", "seed", "hidden", "bc_steps", "bc_batch", "steps", "batch", "window_steps",
                  "checkpoint_every", "devices"):
-        ap.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name))
+        shown = 1 if getattr(defaults, name) is None else getattr(defaults, name)  # devices None = one
+        ap.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name),
+                        help=f"{helps[name]} (default {shown})")
     for name in ("bc_lr", "lr", "effort_weight", "posture_fraction"):
-        ap.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name))
-    ap.add_argument("--gradient", default=defaults.gradient, choices=["jacobian", "reverse"])
+        ap.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name),
+                        help=f"{helps[name]} (default {getattr(defaults, name)})")
+    ap.add_argument("--gradient", default=defaults.gradient, choices=["jacobian", "reverse"],
+                    help="the closed-loop gradient rule (default jacobian)")
     ap.add_argument("--time-budget", type=float, dest="time_budget_s",
                     help="stop after this many seconds with a checkpoint (continue with --resume)")
     ap.add_argument("--finish-at-time-budget", action="store_true",
