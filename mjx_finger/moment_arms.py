@@ -16,16 +16,27 @@ def moment_arms_c(m: mujoco.MjModel, q_rad) -> np.ndarray:
     q_rad = np.atleast_2d(np.asarray(q_rad, dtype=float))
     d = mujoco.MjData(m)
     qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
-    dofs = [m.joint(j).dofadr[0] for j in C.JOINTS]
-    tendons, twin = finger_tendon_ids(m)
     out = np.empty((len(q_rad), len(C.TENDONS), len(C.JOINTS)))
-    jac = np.zeros((m.ntendon, m.nv))
+    arms = moment_arms_of_data(m)
     for i, q in enumerate(q_rad):
         d.qpos[qadr] = q
         mujoco.mj_forward(m, d)
-        mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        out[i] = -finger_lengths(jac[:, dofs].T, tendons, twin).T  # (the ED's parts summed)
+        out[i] = arms(d)
     return out
+
+
+def moment_arms_of_data(m: mujoco.MjModel):
+    """``d -> [4 tendons, 3 joints]`` (m): the moment arms at an ``MjData`` whose tendon
+    Jacobian is computed (after ``mj_forward``, or ``mj_step1``), the ED's parts summed."""
+    dofs = [m.joint(j).dofadr[0] for j in C.JOINTS]
+    tendons, twin = finger_tendon_ids(m)
+    jac = np.zeros((m.ntendon, m.nv))
+
+    def arms(d):
+        mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+        return -finger_lengths(jac[:, dofs].T, tendons, twin).T
+
+    return arms
 
 
 def tendon_lengths_fn(mx: mjx.Model):

@@ -130,26 +130,23 @@ def posture_seeking_rollout(m: mujoco.MjModel, q_target_rad: np.ndarray, dist: M
     forces [B, T, 4])``, sample ``k`` the state at ``k dt`` and the tensions applied during step ``k``.
 
     ``q_target_rad``: ``[B, T, 3]`` joint-space targets (rad)."""
-    from mjx_finger.fixed_tendons import finger_lengths, finger_tendon_ids
     from mjx_finger.inverse import quasi_static_torques, tension_cost
+    from mjx_finger.moment_arms import moment_arms_of_data
 
     n_moves, n_steps, _ = q_target_rad.shape
     qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
-    dofs = [m.joint(j).dofadr[0] for j in C.JOINTS]
-    tendons, twin = finger_tendon_ids(m)
     columns = actuator_force_columns(m)
     gain = np.asarray(dist.posture_gain_nm_per_rad, dtype=float)
+    arms_of = moment_arms_of_data(m)
     datas = [mujoco.MjData(m) for _ in range(n_moves)]
     qpos = np.empty((n_moves, n_steps, m.nq))
     qvel = np.empty((n_moves, n_steps, m.nv))
     forces = np.empty((n_moves, n_steps, len(C.TENDONS)))
-    jac = np.zeros((m.ntendon, m.nv))
     arms = np.empty((n_moves, len(C.JOINTS), len(C.TENDONS)))  # N m per N
     for k in range(n_steps):
         for i, d in enumerate(datas):
-            mujoco.mj_forward(m, d)  # the tendon Jacobian at this state
-            mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-            arms[i] = -finger_lengths(jac[:, dofs].T, tendons, twin)
+            mujoco.mj_step1(m, d)  # positions and velocities: the tendon Jacobian at this state
+            arms[i] = arms_of(d).T
             qpos[i, k], qvel[i, k] = d.qpos, d.qvel
         q = qpos[:, k][:, qadr]
         tau = gain * (q_target_rad[:, k] - q) + quasi_static_torques(q, np.zeros_like(q))
@@ -158,7 +155,7 @@ def posture_seeking_rollout(m: mujoco.MjModel, q_target_rad: np.ndarray, dist: M
         ctrl = ctrl_from_forces(forces[:, k], columns)
         for i, d in enumerate(datas):
             d.ctrl[:] = ctrl[i]
-            mujoco.mj_step(m, d)
+            mujoco.mj_step2(m, d)  # with these tensions: the rest of the step (mj_step1 + mj_step2 = mj_step)
     return qpos, qvel, forces
 
 

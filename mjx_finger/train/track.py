@@ -109,10 +109,11 @@ def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = 
               push_qfrc=None):
     """``(params, rmse_per_step_m)``: ``steps`` Adam steps on this movement's closed-loop
     fingertip MSE (MJX, the ``jacobian`` rule), one gradient each; the returned params are
-    the best seen.  A step whose loss is not below the best so far is undone (back to the
-    best parameters) and the learning rate halved: Adam at ``lr`` = 1e-2 finds the circle's
-    correction fastest but overshoots now and then (1e-2: 1.44 mm after 20 steps; 5e-3
-    without the safeguard jumped to 34 mm at step 9; 3e-4: 4.54 mm)."""
+    the best seen.  The learning rate starts at ``lr``, grows by :data:`FINE_TUNE_GROWTH`
+    after each improving step, and a step whose loss is not below the best so far is undone
+    (back to the best parameters) with the rate halved: plain Adam either creeps (3e-4: the
+    circle 4.54 mm after 20 steps) or overshoots (5e-3 jumped to 34 mm at step 9); this
+    rule takes the circle to 2.18 mm (docs/policy.md)."""
     import jax
     import jax.numpy as jnp
     import optax
