@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     from mjx_finger.movements import MovementDistribution, sample_movements
     from mjx_finger.policy import load_policy
     from mjx_finger.sim import SimulationError, rollout_c
-    from mjx_finger.train.policy import summary_mm, track_rmse_m
+    from mjx_finger.train.policy_scores import summary_mm, track_rmse_m
     from mjx_finger.train.track import SHIPPED_POLICY, Perturbation, fine_tune, reference_of
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -73,6 +73,9 @@ def main(argv=None) -> int:
     ap.add_argument("--heldout-share", type=float, default=None,
                     help="posture-seeking share of the held-out movements (default: the policy's own, from its "
                          "config; 0 = the random-tension family alone)")
+    ap.add_argument("--heldout-seed", type=int, default=None,
+                    help="seed of the held-out movements (default: the policy's own, its training seed + 1000003; "
+                         "any seed >= 1000003 is a stream no policy trained here has seen)")
     ap.add_argument("--skip", default="", help="comma-separated parts to skip: heldout,fine_tune,robustness")
     ap.add_argument("--out", default="bench/results/policy_eval.json")
     args = ap.parse_args(argv)
@@ -85,6 +88,7 @@ def main(argv=None) -> int:
     if "heldout" not in skip:
         cfg = meta.get("config", {})
         seed, n_test = cfg.get("seed", 0) + 1_000_003, cfg.get("n_test", 64)
+        seed = seed if args.heldout_seed is None else args.heldout_seed
         share = cfg.get("posture_fraction", 0.0) if args.heldout_share is None else args.heldout_share
         dist = MovementDistribution(posture_fraction=share)  # default: the policy's own stream
         moves = sample_movements(m, n_test, seed, dist)

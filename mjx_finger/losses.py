@@ -142,6 +142,21 @@ def effort_rms_n(sim: Trajectory, target: Target):
     return jnp.sqrt(_mean(sim.tendon_force_n ** 2, target))
 
 
+def hyperextension_rms_rad(sim: Trajectory, target: Target):
+    """RMS, over samples and the PIP and DIP, of how far each is extended past straight (rad;
+    0 while both are straight or flexed).
+
+    A posture prior from the anatomy: the interphalangeal joints of a finger work flexed,
+    not bent backwards.  The fingertip loss alone has two ways to bring the tip closer to
+    the knuckle, the PIP flexed or hyperextended against its -40 deg ligament limit; from
+    the straight finger the second is as near, and once taken, the straight finger lies
+    between it and the first (the tip would have to move away before it comes closer).
+    With a weight (``"tip+0.05*hyperextension"``) the hyperextended branch costs more than
+    the way across; on the flexed branch the term is 0 and leaves the fingertip loss alone.
+    """
+    return jnp.sqrt(_mean(jnp.maximum(-sim.q_rad[:, 1:3], 0.0) ** 2, target) + 1e-18)
+
+
 LOSSES = {
     "tip": fingertip_rmse_m,
     "tip_l4": fingertip_l4_m,
@@ -150,6 +165,7 @@ LOSSES = {
     "positions": positions_rmse_m,
     "key_depth": key_depth_rmse_m,
     "effort": effort_rms_n,
+    "hyperextension": hyperextension_rms_rad,
 }
 """Single losses by name; combine with ``+`` and weights, e.g. ``"tip+0.01*angles"``."""
 

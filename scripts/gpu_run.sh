@@ -7,6 +7,7 @@
 #   bash scripts/gpu_run.sh smoke | bench # the two halves of first
 #   bash scripts/gpu_run.sh second   # policy training throughput (batch 512 and 16); K = 512
 #   bash scripts/gpu_run.sh posture  # the policy trained on the mixed movement distribution
+#   bash scripts/gpu_run.sh continue # more policy-gradient steps from a policy folder (INIT_POLICY)
 #
 # Run from the repo root on the device machine with `.whl` (mujoco, mujoco-core, mujoco-studio,
 # mujoco-mjx, trimesh, glfw, pyopengl wheels for cp312) and `.gl` (EGL loader debs) carried; the
@@ -95,6 +96,14 @@ posture)  # the policy on the mixed movements (posture-seeking share POSTURE_FRA
   # few files: the device tool brings back a limited number
   mkdir -p "$OUT/policy_posture" && cp /tmp/policy_posture/metrics.json /tmp/policy_posture/loss.png \
     /tmp/policy_posture/policy/policy.json /tmp/policy_posture/policy/policy_params.npz "$OUT/policy_posture/"
+  ;;
+continue)  # continue training a policy folder (INIT_POLICY, default the shipped models/policy), no cloning
+  timeout 590 python3 -m train policy --out /tmp/policy_continue --init-policy "${INIT_POLICY:-models/policy}" \
+    --bc-steps 0 --n-train "${N_TRAIN:-1024}" --n-test 64 --steps "${POLICY_STEPS:-1000}" --batch 512 \
+    --window-steps "${WINDOW_STEPS:-400}" --lr "${POLICY_LR:-5e-4}" --checkpoint-every 50 --seed "${SEED:-0}" \
+    --posture-fraction "${POSTURE_FRACTION:-0.9}" --time-budget "${POLICY_BUDGET:-520}" --finish-at-time-budget
+  mkdir -p "$OUT/policy_continue" && cp /tmp/policy_continue/metrics.json /tmp/policy_continue/loss.png \
+    /tmp/policy_continue/policy/policy.json /tmp/policy_continue/policy/policy_params.npz "$OUT/policy_continue/"
   ;;
 policy)  # GPU policy training across a stop: --time-budget leaves a checkpoint, --resume finishes
   args="--out /tmp/policy_gpu --n-train 1024 --n-test 64 --bc-steps 1000 --steps 2000 --batch 512 \

@@ -135,6 +135,23 @@ def test_policy_files_round_trip_and_bad_folders_are_clear_errors(small_policy, 
         TrackingPolicy.from_config({"kind": "Other"})
 
 
+def test_a_run_can_start_from_a_policy_folder_of_the_same_network(small_policy, tmp_path):
+    from mjx_finger.policy import save_policy
+    from mjx_finger.train.policy import PolicyConfig, _initial_params
+
+    policy, params = small_policy
+    save_policy(tmp_path / "p", policy, params)
+    sizes = dict(hidden=policy.hidden, mlp=policy.mlp, lookahead_steps=policy.lookahead_steps)
+    start = _initial_params(policy, PolicyConfig(out="", init_policy=str(tmp_path / "p"), **sizes))
+    for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(start)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    other = PolicyConfig(out="", init_policy=str(tmp_path / "p"), **{**sizes, "hidden": policy.hidden + 1})
+    with pytest.raises(ValueError, match="--init-policy .* not this run's"):
+        _initial_params(other.policy(), other)
+    with pytest.raises(ValueError, match="--init-policy .*: no such folder"):
+        PolicyConfig(out="", init_policy=str(tmp_path / "missing")).validate()
+
+
 def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_path):
     """``track --policy DIR`` on the grasp with C MuJoCo in the loop (no compilation).  The
     policy here is untrained: this checks the command, the metrics and the files, not the
@@ -158,12 +175,12 @@ def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     """The shipped policy (models/policy), zero-shot with C MuJoCo in the loop, no compilation:
     on 16 of its held-out movements (its own stream: the posture-seeking share of its
     config) and on the thesis' sudden force change.  Measured when it was shipped
-    (docs/policy.md, stop 31): median 1.96 mm over these 16 (1.67 mm over all 64), the step
-    task 1.82 mm; the bounds, 3 mm and 4 mm, fail an untrained policy (15-70 mm) and the
-    policy shipped before it on the step (4.74 mm)."""
+    (docs/policy.md, stop 32): median 0.30 mm over these 16 (0.33 mm over all 64), the step
+    task 1.15 mm; the bounds, 1 mm and 1.6 mm, fail an untrained policy (15-70 mm) and the
+    stop-31 policy it was trained on from (1.96 mm over its 16, the step 1.82 mm)."""
     from mjx_finger.movements import MovementDistribution, sample_movements
     from mjx_finger.policy import load_policy
-    from mjx_finger.train.policy import track_rmse_m
+    from mjx_finger.train.policy_scores import track_rmse_m
     from mjx_finger.train.track import SHIPPED_POLICY, Perturbation, reference_of
     from mjx_finger.closed_loop import rollout_policy_c
 
@@ -172,12 +189,12 @@ def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     seed = meta["config"]["seed"] + 1_000_003  # the held-out stream
     dist = MovementDistribution(posture_fraction=meta["config"]["posture_fraction"])
     rmse = track_rmse_m(m, policy, params, sample_movements(m, 16, seed, dist))
-    assert float(np.median(rmse)) < 3e-3, np.sort(rmse)
+    assert float(np.median(rmse)) < 1e-3, np.sort(rmse)
     target, qpos0 = reference_of("step", m)
     ref = np.asarray(target.tip_xz_m)
     tr = rollout_policy_c(m, policy, params, ref, qpos0=qpos0)
     step_rmse = float(np.sqrt(np.mean(np.sum((np.asarray(tr.tip_xz_m) - ref) ** 2, axis=-1))))
-    assert step_rmse < 4e-3, step_rmse
+    assert step_rmse < 1.6e-3, step_rmse
 
 
 def test_track_bad_input_is_one_line_error(tmp_path, capsys):

@@ -1,5 +1,6 @@
 """Controllers, losses, tasks, the inverse-dynamics start, and the training loop."""
 
+import dataclasses
 import json
 import math
 
@@ -78,6 +79,15 @@ def test_losses_have_the_documented_values(finger_model):
     spike.tip_xz_m[40] += [0.0, 0.01]
     assert float(parse_loss("tip_l4")(tr, spike)) == pytest.approx(0.01 / 101 ** 0.25, rel=1e-12)
     assert float(parse_loss("tip_l4")(tr, spike)) > 2 * math.sqrt(2) * float(fingertip_rmse_m(tr, spike))
+    # hyperextension: 0 on a flexed finger; the PIP 0.3 rad and the DIP 0.1 rad past straight on
+    # half the samples: sqrt((0.09 + 0.01) / 2 / 2); the MCP's extension does not count
+    flexed = dataclasses.replace(tr, q_rad=np.tile([-0.5, 0.2, 0.1], (101, 1)))
+    assert float(parse_loss("hyperextension")(flexed, target)) == pytest.approx(0.0, abs=1e-8)
+    bent_back = np.tile([-0.5, -0.3, -0.1], (101, 1))
+    bent_back[1::2] = [0.0, 0.4, 0.0]
+    bent_back = dataclasses.replace(tr, q_rad=bent_back)
+    assert float(parse_loss("hyperextension")(bent_back, target)) == pytest.approx(
+        math.sqrt(0.10 / 2 * 51 / 101), rel=1e-12)
 
 
 @pytest.mark.parametrize("spec, match", [("tipp", "unknown loss 'tipp'"), ("x*tip", "bad weight")])
@@ -190,7 +200,6 @@ def test_resume_continues_to_the_same_result(tmp_path, small_reference):
 
     full = train(_config(tmp_path / "full", small_reference), progress=False)
     half = _config(tmp_path / "half", small_reference)
-    import dataclasses
 
     train(dataclasses.replace(half, steps=2), progress=False)
     resumed = train(half, resume=True, progress=False)

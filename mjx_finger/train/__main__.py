@@ -16,7 +16,7 @@ def parse_args(argv=None, prog: str = "python -m train"):
                                  "python -m train policy --help)")
     ap.add_argument("--out", required=True, help="run folder (results, checkpoint)")
     ap.add_argument("--reference", help="reference file for task 'custom' (CSV/NPZ: time,x,z or time,mcp,pip,dip)")
-    ap.add_argument("--loss", help="loss spec, e.g. tip, tip_l4, angles, positions, 'tip+0.01*joint_angles' (default: the task's)")
+    ap.add_argument("--loss", help="loss spec, e.g. tip, tip_l4, angles, positions, 'tip+0.01*joint_angles', 'tip+0.1*hyperextension' (default: the task's)")
     ap.add_argument("--controller", default="spline", choices=["spline", "ctrnn", "neural"],
                     help="spline: smooth force profile; ctrnn: the thesis' 4-neuron CTRNN; neural: ours, a "
                          "16-neuron phase-driven CTRNN with a two-layer read-out (docs/controllers.md)")

@@ -37,6 +37,7 @@ import optax
 from mjx_finger.io_utils import write_json
 from mjx_finger.movements import MovementDistribution, Movements, sample_movements, windows
 from mjx_finger.policy import TrackingPolicy, save_policy
+from mjx_finger.train.policy_scores import summary_mm, thesis_task_rmse_m, track_rmse_m
 
 
 class PolicyTrainingError(RuntimeError):
@@ -65,6 +66,9 @@ class PolicyConfig:
         multiple).
       checkpoint_every: policy-gradient steps between checkpoints.
       cache_dir: JAX compilation cache ("" disables).
+      init_policy: a policy folder (``save_policy``'s; e.g. ``models/policy``) whose
+        parameters start the run instead of a random initialisation ("" : random); its
+        network must be this config's.  With ``bc_steps = 0`` the run continues training it.
     """
 
     out: str
@@ -89,6 +93,7 @@ class PolicyConfig:
     devices: int | None = None
     checkpoint_every: int = 25
     cache_dir: str = ""
+    init_policy: str = ""
 
     def validate(self) -> None:
         for name in ("n_train", "n_test", "hidden", "bc_batch", "batch", "window_steps", "checkpoint_every"):
@@ -109,6 +114,9 @@ class PolicyConfig:
             raise ValueError(f"--posture-fraction must be in [0, 1], got {self.posture_fraction}")
         if self.gradient not in ("jacobian", "reverse"):
             raise ValueError(f"unknown gradient {self.gradient!r}; choose jacobian or reverse")
+        if self.init_policy and not pathlib.Path(self.init_policy).is_dir():
+            raise ValueError(f"--init-policy {self.init_policy}: no such folder; give a policy folder "
+                             "(policy.json + policy_params.npz, e.g. models/policy)")
 
     @property
     def test_seed(self) -> int:
@@ -233,53 +241,6 @@ def load_checkpoint(out: pathlib.Path, params_template, opt_template):
     return cast(saved["params"], params_template), cast(saved["opt_state"], opt_template), saved["state"]
 
 
-# --------------------------------------------------------------------------- evaluation
-
-
-def track_rmse_m(m, policy, params, moves: Movements) -> np.ndarray:
-    """Each movement tracked closed loop from its start state (C MuJoCo): fingertip RMSE ``[B]`` (m)."""
-    from mjx_finger.closed_loop import rollout_policy_c
-    from mjx_finger.sim import SimulationError
-
-    out = []
-    for i in range(len(moves)):
-        n = int(moves.n_samples[i])
-        qpos0 = np.array(m.qpos0)
-        qpos0[:3] = moves.qpos0[i][:3]
-        qvel0 = np.zeros(m.nv)
-        qvel0[:3] = moves.qvel0[i][:3]
-        try:
-            tr = rollout_policy_c(m, policy, params, moves.tip_xz_m[i, :n], qpos0=qpos0, qvel0=qvel0)
-            out.append(float(np.sqrt(np.mean(np.sum((tr.tip_xz_m - moves.tip_xz_m[i, :n]) ** 2, axis=-1)))))
-        except SimulationError:
-            out.append(math.inf)
-    return np.array(out)
-
-
-THESIS_TASKS = ("grasp", "sine", "circle", "circle_1s", "step")
-
-
-def thesis_task_rmse_m(m, policy, params) -> dict[str, float]:
-    """The thesis' tasks (the circle over 1.5 s and over the thesis' 1 s) tracked from the
-    straight finger at rest: fingertip RMSE (m)."""
-    from mjx_finger.closed_loop import rollout_policy_c
-    from mjx_finger.tasks import make_task
-
-    out = {}
-    for name in THESIS_TASKS:
-        target = make_task(name, dt_s=m.opt.timestep, model=m).target
-        ref = np.asarray(target.tip_xz_m)
-        tr = rollout_policy_c(m, policy, params, ref)
-        out[name] = float(np.sqrt(np.mean(np.sum((tr.tip_xz_m - ref) ** 2, axis=-1))))
-    return out
-
-
-def summary_mm(rmse_m) -> dict:
-    r = 1e3 * np.asarray(rmse_m)
-    return {"median_mm": float(np.median(r)), "p90_mm": float(np.percentile(r, 90)), "worst_mm": float(np.max(r)),
-            "mean_mm": float(np.mean(r)), "n": int(r.size)}
-
-
 # --------------------------------------------------------------------------- training
 
 
@@ -322,7 +283,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
 
     bc_opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(_schedule(config.bc_lr, config.bc_steps)))
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(_schedule(config.lr, config.steps)))
-    params = policy.init(jax.random.PRNGKey(config.seed))
+    params = _initial_params(policy, config)
     bc_state, opt_state = bc_opt.init(params), opt.init(params)
     state = {"phase": "bc", "step": 0, "bc_losses": [], "losses": [], "window_rmse_mm": [], "apg_step_s": [], "wall_s": 0.0,
              "config": json.loads(json.dumps(dataclasses.asdict(config)))}
@@ -427,14 +388,32 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     bar.close()
     apg_s = time.perf_counter() - t_apg
     checkpoint()
-    save_policy(out / "policy", policy, params,
-                meta={"trained_by": "python -m train policy", "config": state["config"], "steps": state["step"],
-                      "bc_steps": len(state["bc_losses"])})
+    meta = {"trained_by": "python -m train policy", "config": state["config"], "steps": state["step"],
+            "bc_steps": len(state["bc_losses"])}
+    if config.init_policy:  # the lineage: how the starting policy was trained
+        from mjx_finger.policy import load_policy
+
+        meta["started_from"] = load_policy(config.init_policy)[2]
+    save_policy(out / "policy", policy, params, meta=meta)
     return finish(config, m, policy, params, state, test_moves, out,
                   timing={"data_s": data_s, "bc_s": bc_s, "apg_compile_s": compile_s, "apg_s": apg_s,
                           "apg_window_rollouts_per_s": n_rollouts / apg_s if apg_s > 0 and n_rollouts else None,
                           "apg_steps_timed": max(0, state["step"] - 1)},
                   stopped_at_time_budget=stopped_early)
+
+
+def _initial_params(policy: TrackingPolicy, config: PolicyConfig) -> dict:
+    """A random initialisation from the seed, or ``config.init_policy``'s parameters (checked
+    to be this network's)."""
+    if not config.init_policy:
+        return policy.init(jax.random.PRNGKey(config.seed))
+    from mjx_finger.policy import load_policy
+
+    start, params, _ = load_policy(config.init_policy)
+    if json.loads(json.dumps(start.config())) != json.loads(json.dumps(policy.config())):
+        raise ValueError(f"--init-policy {config.init_policy}: its network {start.config()} is not this run's "
+                         f"{policy.config()}; pass the same --hidden (and sizes) or another policy")
+    return jax.tree_util.tree_map(jnp.asarray, params)
 
 
 def _batch_placement(devices: int | None):
@@ -527,6 +506,9 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     ap.add_argument("--finish-at-time-budget", action="store_true",
                     help="when --time-budget runs out in the policy-gradient phase, write and evaluate the policy "
                          "reached so far (instead of stopping with a checkpoint to --resume)")
+    ap.add_argument("--init-policy", default="", metavar="DIR",
+                    help="start from this policy folder's parameters (e.g. models/policy; with --bc-steps 0 the "
+                         "run continues training it) instead of a random initialisation")
     ap.add_argument("--cache-dir", default=None, help="JAX compilation cache (default: the trainer's)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
