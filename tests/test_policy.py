@@ -140,11 +140,13 @@ def test_a_run_can_start_from_a_policy_folder_of_the_same_network(small_policy, 
     from mjx_finger.train.policy import PolicyConfig, _initial_params
 
     policy, params = small_policy
-    save_policy(tmp_path / "p", policy, params)
+    save_policy(tmp_path / "p", policy, params, meta={"note": "the start"})
     sizes = dict(hidden=policy.hidden, mlp=policy.mlp, lookahead_steps=policy.lookahead_steps)
-    start = _initial_params(policy, PolicyConfig(out="", init_policy=str(tmp_path / "p"), **sizes))
+    start, started_from = _initial_params(policy, PolicyConfig(out="", init_policy=str(tmp_path / "p"), **sizes))
     for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(start)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert started_from == {"note": "the start"}
+    assert _initial_params(policy, PolicyConfig(out="", **sizes))[1] is None
     other = PolicyConfig(out="", init_policy=str(tmp_path / "p"), **{**sizes, "hidden": policy.hidden + 1})
     with pytest.raises(ValueError, match="--init-policy .* not this run's"):
         _initial_params(other.policy(), other)

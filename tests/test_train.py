@@ -80,7 +80,7 @@ def test_losses_have_the_documented_values(finger_model):
     assert float(parse_loss("tip_l4")(tr, spike)) == pytest.approx(0.01 / 101 ** 0.25, rel=1e-12)
     assert float(parse_loss("tip_l4")(tr, spike)) > 2 * math.sqrt(2) * float(fingertip_rmse_m(tr, spike))
     # hyperextension: 0 on a flexed finger; the PIP 0.3 rad and the DIP 0.1 rad past straight on
-    # half the samples: sqrt((0.09 + 0.01) / 2 / 2); the MCP's extension does not count
+    # 51 of the 101 samples: sqrt((0.09 + 0.01) / 2 * 51 / 101); the MCP's extension does not count
     flexed = dataclasses.replace(tr, q_rad=np.tile([-0.5, 0.2, 0.1], (101, 1)))
     assert float(parse_loss("hyperextension")(flexed, target)) == pytest.approx(0.0, abs=1e-8)
     bent_back = np.tile([-0.5, -0.3, -0.1], (101, 1))

@@ -283,7 +283,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
 
     bc_opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(_schedule(config.bc_lr, config.bc_steps)))
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(_schedule(config.lr, config.steps)))
-    params = _initial_params(policy, config)
+    params, started_from = _initial_params(policy, config)
     bc_state, opt_state = bc_opt.init(params), opt.init(params)
     state = {"phase": "bc", "step": 0, "bc_losses": [], "losses": [], "window_rmse_mm": [], "apg_step_s": [], "wall_s": 0.0,
              "config": json.loads(json.dumps(dataclasses.asdict(config)))}
@@ -390,10 +390,8 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     checkpoint()
     meta = {"trained_by": "python -m train policy", "config": state["config"], "steps": state["step"],
             "bc_steps": len(state["bc_losses"])}
-    if config.init_policy:  # the lineage: how the starting policy was trained
-        from mjx_finger.policy import load_policy
-
-        meta["started_from"] = load_policy(config.init_policy)[2]
+    if started_from is not None:  # the lineage: how the starting policy was trained
+        meta["started_from"] = started_from
     save_policy(out / "policy", policy, params, meta=meta)
     return finish(config, m, policy, params, state, test_moves, out,
                   timing={"data_s": data_s, "bc_s": bc_s, "apg_compile_s": compile_s, "apg_s": apg_s,
@@ -402,18 +400,19 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
                   stopped_at_time_budget=stopped_early)
 
 
-def _initial_params(policy: TrackingPolicy, config: PolicyConfig) -> dict:
-    """A random initialisation from the seed, or ``config.init_policy``'s parameters (checked
-    to be this network's)."""
+def _initial_params(policy: TrackingPolicy, config: PolicyConfig) -> tuple[dict, dict | None]:
+    """``(params, started_from)``: a random initialisation from the seed (``started_from``
+    None), or ``config.init_policy``'s parameters (checked to be this network's) and that
+    folder's meta (how it was trained)."""
     if not config.init_policy:
-        return policy.init(jax.random.PRNGKey(config.seed))
+        return policy.init(jax.random.PRNGKey(config.seed)), None
     from mjx_finger.policy import load_policy
 
-    start, params, _ = load_policy(config.init_policy)
-    if json.loads(json.dumps(start.config())) != json.loads(json.dumps(policy.config())):
+    start, params, meta = load_policy(config.init_policy)
+    if start != policy:
         raise ValueError(f"--init-policy {config.init_policy}: its network {start.config()} is not this run's "
                          f"{policy.config()}; pass the same --hidden (and sizes) or another policy")
-    return jax.tree_util.tree_map(jnp.asarray, params)
+    return jax.tree_util.tree_map(jnp.asarray, params), meta
 
 
 def _batch_placement(devices: int | None):
