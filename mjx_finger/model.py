@@ -121,6 +121,8 @@ def load_spec(
     key_mass_kg: float = KEY_MASS_KG,
     damping_nms: Mapping[str, float] | None = None,
     masses_kg: Mapping[str, float] | None = None,
+    damping_scale: float = 1.0,
+    mass_scale: float = 1.0,
     joint_range_deg: Mapping[str, tuple[float, float]] | None = None,
     moment_arm_scale: Mapping[str | tuple[str, str], float] | None = None,
     max_force_n: Mapping[str, float] | None = None,
@@ -167,6 +169,18 @@ def load_spec(
             ratio = mass / body.mass  # rod inertia m*l^2/12 scales with the mass
             body.mass = float(mass)
             body.inertia = [i * ratio for i in body.inertia]
+    for name, factor in (("damping_scale", damping_scale), ("mass_scale", mass_scale)):
+        if not (factor > 0 and math.isfinite(factor)):
+            raise ModelError(f"{name} must be a factor > 0, got {factor}")
+    if damping_scale != 1.0:
+        for joint in C.JOINTS:
+            old = spec.joint(joint).damping
+            spec.joint(joint).damping = [float(old[0]) * damping_scale, *old[1:]]
+    if mass_scale != 1.0:
+        for body_name in C.BODIES:
+            body = spec.body(body_name)
+            body.mass = float(body.mass) * mass_scale
+            body.inertia = [i * mass_scale for i in body.inertia]
     if joint_range_deg:
         _check_keys("joint(s) in joint_range_deg", joint_range_deg, C.JOINTS)
         for joint, (lo, hi) in joint_range_deg.items():
@@ -212,6 +226,9 @@ def load_model(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMo
         (default 0.02 m) and ``key_mass_kg`` (0.05 kg) set its travel and mass.
       damping_nms: ``{"MCP": 0.1, ...}`` joint damping overrides (N*m*s/rad).
       masses_kg: ``{"proximal": 0.15, ...}`` phalanx masses (kg); inertia scales along.
+      damping_scale, mass_scale: factors on every joint's damping and every phalanx's
+        mass (and inertia), after the overrides above (default 1: the nominal finger;
+        1.2: the heavier, more damped finger of the policy's robustness test).
       joint_range_deg: ``{"PIP": (-40, 120), ...}`` flexion limits (degrees).
       moment_arm_scale: ``{"FP": 1.2}`` (every joint of a tendon) or
         ``{("FP", "MCP"): 0.5}`` (one crossing): multiplies the pulley radius.

@@ -7,7 +7,9 @@
 #   bash scripts/gpu_run.sh smoke | bench # the two halves of first
 #   bash scripts/gpu_run.sh second   # policy training throughput (batch 512 and 16); K = 512
 #   bash scripts/gpu_run.sh posture  # the policy trained on the mixed movement distribution
-#   bash scripts/gpu_run.sh continue # more policy-gradient steps from a policy folder (INIT_POLICY)
+#   bash scripts/gpu_run.sh rows     # the neural controller's compile and s per step (ROW_TASKS, ROW_STEPS)
+#   bash scripts/gpu_run.sh continue # more policy-gradient steps from a policy folder (INIT_POLICY;
+#                                    # SEED, POLICY_BUDGET, POLICY_LR, POLICY_ARGS: more train-policy options)
 #
 # Run from the repo root on the device machine with `.whl` (mujoco, mujoco-core, mujoco-studio,
 # mujoco-mjx, trimesh, glfw, pyopengl wheels for cp312) and `.gl` (EGL loader debs) carried; the
@@ -101,7 +103,8 @@ continue)  # continue training a policy folder (INIT_POLICY, default the shipped
   timeout 590 python3 -m train policy --out /tmp/policy_continue --init-policy "${INIT_POLICY:-models/policy}" \
     --bc-steps 0 --n-train "${N_TRAIN:-1024}" --n-test 64 --steps "${POLICY_STEPS:-1000}" --batch 512 \
     --window-steps "${WINDOW_STEPS:-400}" --lr "${POLICY_LR:-5e-4}" --checkpoint-every 50 --seed "${SEED:-0}" \
-    --posture-fraction "${POSTURE_FRACTION:-0.9}" --time-budget "${POLICY_BUDGET:-520}" --finish-at-time-budget
+    --posture-fraction "${POSTURE_FRACTION:-0.9}" --time-budget "${POLICY_BUDGET:-520}" --finish-at-time-budget \
+    ${POLICY_ARGS:-}  # e.g. POLICY_ARGS="--damping-scale 0.8 1.3 --mass-scale 0.8 1.3"
   mkdir -p "$OUT/policy_continue" && cp /tmp/policy_continue/metrics.json /tmp/policy_continue/loss.png \
     /tmp/policy_continue/policy/policy.json /tmp/policy_continue/policy/policy_params.npz "$OUT/policy_continue/"
   ;;
@@ -112,6 +115,13 @@ policy)  # GPU policy training across a stop: --time-budget leaves a checkpoint,
   ls /tmp/policy_gpu; cp /tmp/policy_gpu/*.json "$OUT/" 2>/dev/null
   timeout 330 python3 -m train policy $args --resume --time-budget 290 --finish-at-time-budget
   mkdir -p "$OUT/policy_gpu" && cp -r /tmp/policy_gpu/*.json /tmp/policy_gpu/*.png /tmp/policy_gpu/policy "$OUT/policy_gpu/"
+  ;;
+rows)  # GPU time of the neural controller's table rows (docs/controllers.md): compile + s per step, one start
+  for task in ${ROW_TASKS:-circle sine step}; do
+    timeout 150 python3 -m train "$task" --controller neural --seeds 1 --steps "${ROW_STEPS:-10}" --tol 0 \
+      --stall-rtol 0 --no-video --cache-dir "" --out "/tmp/rows_$task" --quiet
+    cp "/tmp/rows_$task/metrics.json" "$OUT/rows_${task}_metrics.json" 2>/dev/null
+  done
   ;;
 smoke) ;;
 *) echo "unknown stage $stage"; exit 2 ;;

@@ -127,6 +127,13 @@ def test_options_are_arguments(finger_model):
     assert m.opt.timestep == 0.002
     # the default model is untouched: options never leak between calls
     assert load_model().dof_damping[m.joint("PIP").dofadr[0]] == pytest.approx(0.1)
+    heavy = load_model(damping_scale=1.2, mass_scale=0.5)  # the whole finger at once, inertia along
+    for j in C.JOINTS:
+        dof = heavy.joint(j).dofadr[0]
+        assert heavy.dof_damping[dof] == pytest.approx(1.2 * finger_model.dof_damping[dof])
+    for b in C.BODIES:
+        assert heavy.body(b).mass[0] == pytest.approx(0.5 * finger_model.body(b).mass[0])
+        np.testing.assert_allclose(heavy.body(b).inertia, 0.5 * finger_model.body(b).inertia)
 
 
 def test_moment_arm_scale_scales_the_arm():
@@ -146,6 +153,8 @@ def test_moment_arm_scale_scales_the_arm():
     ({"moment_arm_scale": {("FS", "DIP"): 2.0}}, "does not cross joint DIP"),
     ({"moment_arm_scale": {"XX": 2.0}}, "moment_arm_scale key"),
     ({"timestep_s": 0.0}, "timestep_s must be > 0"),
+    ({"damping_scale": 0.0}, "damping_scale must be a factor > 0"),
+    ({"mass_scale": float("nan")}, "mass_scale must be a factor > 0"),
 ])
 def test_bad_options_are_clear_errors(kwargs, match):
     with pytest.raises(ModelError, match=match):

@@ -154,6 +154,25 @@ def test_a_run_can_start_from_a_policy_folder_of_the_same_network(small_policy, 
         PolicyConfig(out="", init_policy=str(tmp_path / "missing")).validate()
 
 
+def test_domain_randomisation_draws_each_factor_in_its_range_and_whole_fingers_on_request():
+    from mjx_finger.train.policy import PolicyConfig, finger_scales
+
+    plain = PolicyConfig(out="", batch=40, damping_scale=(0.7, 1.3), mass_scale=(0.9, 1.25))
+    ds, ms = finger_scales(np.random.default_rng(5), plain)
+    assert ds.shape == ms.shape == (40, 3)
+    assert 0.7 <= ds.min() and ds.max() <= 1.3 and 0.9 <= ms.min() and ms.max() <= 1.25
+    assert np.all(np.ptp(ds, axis=1) > 0)  # independent per joint
+    rng = np.random.default_rng(5)  # fraction 0 draws exactly what earlier runs drew
+    np.testing.assert_array_equal(ds, rng.uniform(0.7, 1.3, size=(40, 3)))
+    whole = dataclasses.replace(plain, common_scale_fraction=0.25)
+    ds, ms = finger_scales(np.random.default_rng(5), whole)
+    assert np.all(np.ptp(ds[:10], axis=1) == 0) and np.all(np.ptp(ms[:10], axis=1) == 0)
+    assert np.all(np.ptp(ds[10:], axis=1) > 0)
+    for bad in (dict(common_scale_fraction=1.5), dict(damping_scale=(1.2, 0.8))):
+        with pytest.raises(ValueError, match="common-scale-fraction|damping_scale"):
+            dataclasses.replace(plain, **bad).validate()
+
+
 def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_path):
     """``track --policy DIR`` on the grasp with C MuJoCo in the loop (no compilation).  The
     policy here is untrained: this checks the command, the metrics and the files, not the

@@ -219,7 +219,8 @@ def test_bad_training_options(tmp_path, small_reference):
     for options, match in (({"dt_s": 0.0}, r"--dt must be > 0 s, got 0.0"), ({"dt_s": -1e-3}, "--dt must be > 0"),
                            ({"dt_s": float("nan")}, "--dt must be > 0"), ({"lr": 0.0}, "--lr must be > 0"),
                            ({"checkpoint_every": 0}, "--checkpoint-every must be >= 1"),
-                           ({"optimizer": "sgd"}, "unknown optimizer 'sgd'")):
+                           ({"optimizer": "sgd"}, "unknown optimizer 'sgd'"),
+                           ({"mass_scale": -1.0}, "--mass-scale must be a factor > 0")):
         with pytest.raises(ValueError, match=match):
             train(_config(tmp_path / "bad", small_reference, **options), progress=False)
     assert not (tmp_path / "bad").exists()  # refused before anything is written
@@ -282,5 +283,9 @@ def test_training_simulates_with_fixed_tendons_unless_told_otherwise(tmp_path, s
     assert _model(cfg, 0.001, False).actuator("ED_T").gainprm[0] == 1.0
     assert fixed(_model(cfg, 0.001, False, fixed_tendons=False)) == []
     assert _model(cfg, 0.001, False).actuator("FS").gainprm[0] == 0.0  # the surgery still applies
+    heavy = _config(tmp_path / "heavy", small_reference, damping_scale=1.2, mass_scale=1.2)  # --damping-scale ...
+    dof = _model(cfg, 0.001, False).joint("PIP").dofadr[0]
+    assert _model(heavy, 0.001, False).dof_damping[dof] == pytest.approx(1.2 * _model(cfg, 0.001, False).dof_damping[dof])
+    assert parse_args(["grasp", "--out", "x", "--mass-scale", "1.2"]).mass_scale == 1.2
     assert parse_args(["grasp", "--out", "x"]).fixed_tendons
     assert not parse_args(["grasp", "--out", "x", "--spatial-tendons"]).fixed_tendons

@@ -71,6 +71,10 @@ def parse_args(argv=None, prog: str = "python -m train"):
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="simulate every tendon as a spatial (wrapping) tendon; default: the pulley-routed "
                          "FS, IO, FP as equivalent fixed tendons (the same finger, a cheaper step)")
+    ap.add_argument("--damping-scale", type=float, default=1.0,
+                    help="train on a changed finger: every joint's damping times this factor (default 1)")
+    ap.add_argument("--mass-scale", type=float, default=1.0,
+                    help="train on a changed finger: every phalanx's mass and inertia times this factor (default 1)")
     ap.add_argument("--no-video", action="store_true",
                     help="skip the video. Without it a failed render (no GL backend, ...) is a failure: every "
                          "other result is still written, metrics.json says video: 'failed: <reason>', and the "
@@ -108,7 +112,8 @@ def main(argv=None, prog: str = "python -m train") -> int:
                          cache_dir=args.cache_dir, piano_key=args.piano_key,
                          reflex=args.reflex, linesearch=args.linesearch,
                          linesearch_steps=args.linesearch_steps, stall_rtol=args.stall_rtol,
-                         gradient=args.gradient, fixed_tendons=args.fixed_tendons)
+                         gradient=args.gradient, fixed_tendons=args.fixed_tendons,
+                         damping_scale=args.damping_scale, mass_scale=args.mass_scale)
     try:
         if args.seeds != 1 or args.devices is not None or args.time_budget_s is not None:
             if args.resume:

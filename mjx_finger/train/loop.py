@@ -100,6 +100,10 @@ class TrainConfig:
         to 1e-15 rad) with a cheaper step (the grasp CTRNN gradient 1.45x faster per
         core, ``docs/benchmarks.md``); the video is rendered with the spatial model.
         False: every tendon spatial.
+      damping_scale, mass_scale: train on a changed finger: every joint's damping and
+        every phalanx's mass (and inertia) times these factors (``load_model``; default 1,
+        the nominal finger), e.g. 1.2 for the policy's robustness test
+        (``docs/policy.md``: what the best open-loop profile reaches there).
     """
 
     task: str
@@ -131,6 +135,8 @@ class TrainConfig:
     surgery: tuple = ()
     gradient: str = "jacobian"
     fixed_tendons: bool = True
+    damping_scale: float = 1.0
+    mass_scale: float = 1.0
 
     def validate(self) -> None:
         if self.steps is not None and self.steps < 1:
@@ -160,6 +166,9 @@ class TrainConfig:
             raise ValueError(f"--stall-rtol must be >= 0, got {self.stall_rtol}")
         if self.checkpoint_every < 1:
             raise ValueError(f"--checkpoint-every must be >= 1, got {self.checkpoint_every}")
+        for name in ("damping_scale", "mass_scale"):
+            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+                raise ValueError(f"--{name.replace('_', '-')} must be a factor > 0, got {getattr(self, name)}")
 
 
 DEFAULT_LR = {"spline": 0.1, "ctrnn": 0.05, "neural": 0.01}
@@ -189,6 +198,7 @@ class Setup:
 def _model(config: TrainConfig, dt_s: float, piano_key: bool, surgery=None, fixed_tendons=None):
     """The run's MuJoCo model (``surgery``, ``fixed_tendons``: None = the config's)."""
     return load_model(timestep_s=dt_s, piano_key=piano_key, refsafe=config.refsafe,
+                      damping_scale=config.damping_scale, mass_scale=config.mass_scale,
                       surgery=config.surgery if surgery is None else surgery,
                       fixed_tendons=config.fixed_tendons if fixed_tendons is None else fixed_tendons)
 

@@ -11,7 +11,9 @@ distribution (:mod:`mjx_finger.movements`), in two phases:
    the loss their fingertip error, its gradient through the simulator
    (:func:`mjx_finger.closed_loop.rollout_policy`, the ``jacobian`` rule by default), Adam.
    Each window's finger is randomised: joint damping and phalanx masses each scaled by a
-   factor uniform in ``damping_scale`` / ``mass_scale`` (domain randomisation).
+   factor uniform in ``damping_scale`` / ``mass_scale`` (domain randomisation); in a share
+   ``common_scale_fraction`` of the windows one factor scales all three joints (and one all
+   three phalanges): the whole finger heavier or more damped, the corners of the ranges.
 
 A held-out set (its own seed, never trained on) and the thesis' four tasks are tracked at
 the end with C MuJoCo (the policy in numpy): ``metrics.json`` (median, 90th percentile and
@@ -59,6 +61,8 @@ class PolicyConfig:
         rate (warm-up, cosine decay to lr/20), windows per batch, window length (steps).
       effort_weight: weight of the mean squared tension (in units of the 40 N maximum).
       damping_scale, mass_scale: domain randomisation ranges (factors on the nominal).
+      common_scale_fraction: share of windows whose three damping factors are one draw
+        (and their three mass factors another): the whole finger changed at once.
       posture_fraction: the share of posture-seeking movements in the training and
         held-out sets (``mjx_finger.movements``; 0: random tensions only).
       gradient: the closed-loop rule, ``jacobian`` or ``reverse``.
@@ -88,6 +92,7 @@ class PolicyConfig:
     effort_weight: float = 1e-3
     damping_scale: tuple[float, float] = (0.8, 1.2)
     mass_scale: tuple[float, float] = (0.8, 1.2)
+    common_scale_fraction: float = 0.0
     posture_fraction: float = 0.75
     gradient: str = "jacobian"
     devices: int | None = None
@@ -110,6 +115,8 @@ class PolicyConfig:
                 raise ValueError(f"{name} must be 0 < low <= high, got {(lo, hi)}")
         if self.devices is not None and (self.devices < 1 or self.batch % self.devices):
             raise ValueError(f"--batch {self.batch} must be a multiple of --devices {self.devices}")
+        if not 0.0 <= self.common_scale_fraction <= 1.0:
+            raise ValueError(f"--common-scale-fraction must be in [0, 1], got {self.common_scale_fraction}")
         if not 0.0 <= self.posture_fraction <= 1.0:
             raise ValueError(f"--posture-fraction must be in [0, 1], got {self.posture_fraction}")
         if self.gradient not in ("jacobian", "reverse"):
@@ -127,6 +134,19 @@ class PolicyConfig:
 
     def policy(self) -> TrackingPolicy:
         return TrackingPolicy(hidden=self.hidden, mlp=tuple(self.mlp), lookahead_steps=tuple(self.lookahead_steps))
+
+
+def finger_scales(rng: np.random.Generator, config: PolicyConfig):
+    """One batch's domain randomisation: ``(damping [batch, 3], mass [batch, 3])`` factors on
+    the nominal finger, each uniform in its range; the first ``common_scale_fraction`` share
+    of the windows (rounded) take one factor for all three joints and one for all three
+    phalanges.  With ``common_scale_fraction = 0`` the draws are those of earlier runs."""
+    ds = rng.uniform(*config.damping_scale, size=(config.batch, 3))
+    ms = rng.uniform(*config.mass_scale, size=(config.batch, 3))
+    n_common = int(round(config.common_scale_fraction * config.batch))
+    ds[:n_common] = ds[:n_common, :1]
+    ms[:n_common] = ms[:n_common, :1]
+    return ds, ms
 
 
 def policy_model():
@@ -355,8 +375,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
         idx, start = windows(train_moves, rng, config.batch, config.window_steps, lookahead)
         batch = jax.tree_util.tree_map(jnp.asarray, window_batch(train_moves, idx, start, config.window_steps,
                                                                  lookahead))
-        ds = jnp.asarray(rng.uniform(*config.damping_scale, size=(config.batch, 3)))
-        ms = jnp.asarray(rng.uniform(*config.mass_scale, size=(config.batch, 3)))
+        ds, ms = (jnp.asarray(f) for f in finger_scales(rng, config))
         batch, ds, ms = place((batch, ds, ms))
         t0 = time.perf_counter()
         new_params, new_state, loss, rmse, gnorm = update(params, opt_state, batch, ds, ms)
@@ -454,7 +473,8 @@ def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timi
         "timing_s": {**timing, "eval_s": eval_s, "wall_s": state["wall_s"]},
         "backend": jax.default_backend(), "device": str(jax.devices()[0].device_kind),
         "n_train": config.n_train, "n_test": config.n_test, "seed": config.seed, "test_seed": config.test_seed,
-        "randomised": {"damping_scale": list(config.damping_scale), "mass_scale": list(config.mass_scale)},
+        "randomised": {"damping_scale": list(config.damping_scale), "mass_scale": list(config.mass_scale),
+                       "common_scale_fraction": config.common_scale_fraction},
         "policy_folder": str(out / "policy"),
     }
     write_json(out / "metrics.json", metrics)
@@ -489,15 +509,22 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
         "devices": "split each batch over this many devices", "bc_lr": "cloning peak learning rate",
         "lr": "policy-gradient peak learning rate", "effort_weight": "weight of the mean squared tension (per 40 N)",
         "posture_fraction": "share of posture-seeking movements (docs/policy.md; 0: random tensions only)",
+        "common_scale_fraction": "share of windows whose joints (and phalanges) share one randomisation factor",
     }
     for name in ("n_train", "n_test", "seed", "hidden", "bc_steps", "bc_batch", "steps", "batch", "window_steps",
                  "checkpoint_every", "devices"):
         shown = 1 if getattr(defaults, name) is None else getattr(defaults, name)  # devices None = one
         ap.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name),
                         help=f"{helps[name]} (default {shown})")
-    for name in ("bc_lr", "lr", "effort_weight", "posture_fraction"):
+    for name in ("bc_lr", "lr", "effort_weight", "posture_fraction", "common_scale_fraction"):
         ap.add_argument(f"--{name.replace('_', '-')}", type=float, default=getattr(defaults, name),
                         help=f"{helps[name]} (default {getattr(defaults, name)})")
+    for name, what in (("damping_scale", "joint damping, per joint"),
+                       ("mass_scale", "phalanx masses, per phalanx")):
+        lo, hi = getattr(defaults, name)
+        ap.add_argument(f"--{name.replace('_', '-')}", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                        default=(lo, hi), help=f"domain randomisation: each window's {what}, "
+                        f"scaled by a factor uniform in [LOW, HIGH] (default {lo} {hi})")
     ap.add_argument("--gradient", default=defaults.gradient, choices=["jacobian", "reverse"],
                     help="the closed-loop gradient rule (default jacobian)")
     ap.add_argument("--time-budget", type=float, dest="time_budget_s",
@@ -514,7 +541,8 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     from mjx_finger.train.loop import DEFAULT_CACHE_DIR
 
     fields = {f.name for f in dataclasses.fields(PolicyConfig)} - {"cache_dir"}
-    config = PolicyConfig(**{k: v for k, v in vars(args).items() if k in fields},
+    given = {k: (tuple(v) if k in ("damping_scale", "mass_scale") else v) for k, v in vars(args).items() if k in fields}
+    config = PolicyConfig(**given,
                           cache_dir=str(DEFAULT_CACHE_DIR) if args.cache_dir is None else args.cache_dir)
     try:
         metrics = train_policy(config, resume=args.resume, progress=not args.quiet, time_budget_s=args.time_budget_s,

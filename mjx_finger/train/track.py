@@ -49,15 +49,9 @@ class Perturbation:
 
     def model(self):
         """The (perturbed) finger, fixed tendons as the policy was trained on."""
-        from mjx_finger import constants as C
         from mjx_finger.model import load_model
 
-        base = load_model(fixed_tendons=True)
-        if self.damping_scale == 1.0 and self.mass_scale == 1.0:
-            return base
-        damping = {j: float(base.dof_damping[base.joint(j).dofadr[0]]) * self.damping_scale for j in C.JOINTS}
-        masses = {b: float(base.body_mass[base.body(b).id]) * self.mass_scale for b in C.BODIES}
-        return load_model(fixed_tendons=True, damping_nms=damping, masses_kg=masses)
+        return load_model(fixed_tendons=True, damping_scale=self.damping_scale, mass_scale=self.mass_scale)
 
     def push_qfrc(self, m, n_steps: int):
         """``[T, nv]`` generalised forces (N m), or None."""
