@@ -1,12 +1,30 @@
-"""Shared test setup: float64, JAX's persistent compilation cache, shared models."""
+"""Shared test setup: float64, JAX's persistent compilation cache, shared models, and
+XLA's backend at -O0 (compile time is most of the suite's time, run time little)."""
 
 import os
 import pathlib
 
-import jax
-import pytest
+TEST_XLA_FLAG = "--xla_backend_optimization_level=0"
+"""Added to ``XLA_FLAGS`` for the suite (and the commands it starts, which inherit it):
+XLA:CPU's LLVM backend without optimisation compiles the trainer's gradient in 10 s instead
+of 17 s and runs it 3x slower (150 vs 52 ms), the same gradient to 8e-14
+(``bench/compile_opt_level.py``).  The tests check what the code computes, not how fast;
+``MJX_FINGER_TEST_XLA_O0=0`` compiles as a user's run does."""
+if os.environ.get("MJX_FINGER_TEST_XLA_O0", "1") != "0" and "xla_backend_optimization_level" not in os.environ.get(
+        "XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + TEST_XLA_FLAG).strip()
 
-import mjx_finger  # noqa: F401  (turns on float64)
+
+
+def with_xla_flag(flag: str) -> str:
+    """``XLA_FLAGS`` for a command a test starts: the suite's flags plus ``flag``."""
+    return (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+
+
+import jax  # noqa: E402  (after XLA_FLAGS: the backend reads it when it starts)
+import pytest  # noqa: E402
+
+import mjx_finger  # noqa: F401, E402  (turns on float64)
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 JAX_CACHE_DIR = os.environ.get("MJX_FINGER_JAX_CACHE", str(REPO / ".jax_cache"))

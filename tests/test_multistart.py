@@ -15,13 +15,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import JAX_CACHE_DIR
+from conftest import JAX_CACHE_DIR, with_xla_flag
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _run_cli(args, devices: int):
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu")
+    env = dict(os.environ, XLA_FLAGS=with_xla_flag(f"--xla_force_host_platform_device_count={devices}"),
+               JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-m", "train", *args], cwd=REPO, env=env, capture_output=True,
                           text=True, timeout=900)
     return proc
@@ -138,7 +139,7 @@ def test_study_splits_its_batch_over_two_devices(tmp_path):
     study_file.write_text(json.dumps({"name": "s", "variants": [
         {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]},
         {"name": "IO cut", "surgery": [{"op": "cut", "tendon": "IO"}]}]}))
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    env = dict(os.environ, XLA_FLAGS=with_xla_flag("--xla_force_host_platform_device_count=2"), JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-c", STUDY_OVER_DEVICES, str(study_file), str(tmp_path), JAX_CACHE_DIR],
                           cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -9,6 +9,8 @@ import sys
 
 import pytest
 
+from conftest import with_xla_flag
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 SCRIPT = r"""
@@ -44,7 +46,7 @@ print(json.dumps({
 
 
 def test_a_batch_sharded_over_four_devices_matches_one_device(tmp_path):
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    env = dict(os.environ, XLA_FLAGS=with_xla_flag("--xla_force_host_platform_device_count=4"), JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-c", SCRIPT], cwd=REPO, env=env, capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
