@@ -37,14 +37,19 @@ def main(argv=None) -> int:
             m = json.loads((d / "metrics.json").read_text())
             losses = json.loads((d / "losses.json").read_text())
             cfg = json.loads((d / "config.json").read_text())
-            how = [m["init"] + " start", f"{m.get('starts', 1)} starts"]
+            n = m.get("starts", 1)
+            how = [m["init"] + " start", f"{n} start{'s' if n != 1 else ''}"]
             how += [m["optimizer"]] if m["optimizer"] != "lbfgs" else []
             how += [f"{cfg['curriculum_stages']}-stage curriculum"] if cfg.get("curriculum_stages", 1) > 1 else []
+            how += [f"loss {m['loss']}"] if m["loss"] != "tip" else []
             label = f"{m['controller']} ({', '.join(how)}): {1000 * m['fingertip_rmse_m']:.2f} mm"
-            ax.semilogy([1000 * v for v in losses] if m["loss"] == "tip" else losses, label=label)
+            # losses in metres (tip, or tip plus a prior that is 0 on the final posture): drawn in mm
+            ax.semilogy([1000 * v for v in losses] if m["loss"].startswith("tip") else losses, label=label)
         ax.set_xlabel("optimiser step (the best start's curve)")
-        ax.set_ylabel("fingertip RMSE (mm)" if all(json.loads((d / "metrics.json").read_text())["loss"] == "tip"
-                                                   for d in dirs) else "loss")
+        specs = [json.loads((d / "metrics.json").read_text())["loss"] for d in dirs]
+        ax.set_ylabel("fingertip RMSE (mm)" if all(x == "tip" for x in specs)
+                      else "loss x 1000 (fingertip RMSE in mm, + the prior)" if all(x.startswith("tip") for x in specs)
+                      else "loss")
         ax.set_title(f"{task}: the controllers' loss curves")
         ax.legend(fontsize=7, loc="best")
         fig.tight_layout()
