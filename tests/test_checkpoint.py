@@ -119,3 +119,23 @@ def test_an_old_pickle_checkpoint_is_refused_unopened(tmp_path, capsys):
     with pytest.raises(policy.PolicyTrainingError, match="is a pickle from an older version"):
         policy.load_checkpoint(pol, {}, {})
     assert not marker.exists(), "the pickle was opened"
+
+
+def test_a_checkpoint_from_before_an_option_existed_resumes_at_its_default():
+    """Options added later (``damping_scale``, ``common_scale_fraction`` ...) are missing from
+    an older checkpoint's config: read at their defaults, the run is the same run; a saved
+    value that differs from today's still makes it another run."""
+    import dataclasses
+
+    from mjx_finger.train.checkpoint import with_defaults
+    from mjx_finger.train.loop import TrainConfig, _same_run
+    from mjx_finger.train.policy import PolicyConfig
+
+    now = dataclasses.asdict(TrainConfig(task="grasp", out="x"))
+    old = {k: v for k, v in now.items() if k not in ("damping_scale", "mass_scale")}
+    assert _same_run(old, now)
+    assert not _same_run(old, {**now, "mass_scale": 1.2})
+    assert not _same_run({**old, "seed": 1}, now)
+    policy_now = json.loads(json.dumps(dataclasses.asdict(PolicyConfig(out="x"))))
+    policy_old = {k: v for k, v in policy_now.items() if k != "common_scale_fraction"}
+    assert json.loads(json.dumps(with_defaults(policy_old, PolicyConfig))) == policy_now

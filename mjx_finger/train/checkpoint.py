@@ -18,6 +18,7 @@ reported as a mismatched pair rather than read as a mixed checkpoint.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import pathlib
@@ -162,3 +163,11 @@ def load(directory, stem: str = "checkpoint", templates: dict | None = None) -> 
         else:
             out[key] = _decode(value, arrays)
     return out
+
+
+def with_defaults(saved_config: dict, config_class) -> dict:
+    """A checkpoint's saved config (a dict) with the options ``config_class`` (a dataclass)
+    gained since it was written filled in at their defaults: a run checkpointed by an
+    older version resumes, as long as it ran with what is now the default."""
+    defaults = {f.name: f.default for f in dataclasses.fields(config_class) if f.default is not dataclasses.MISSING}
+    return {**defaults, **saved_config}

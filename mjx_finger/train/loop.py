@@ -21,6 +21,7 @@ from mjx_finger.model import load_model
 from mjx_finger.reflex import KD_NS_M, KP_N_M, reflex_for
 from mjx_finger.sim import GRADIENTS, rollout, rollout_c, to_mjx
 from mjx_finger.tasks import default_dt_s, make_task, uses_piano_key
+from mjx_finger.train.checkpoint import with_defaults
 
 
 
@@ -460,7 +461,7 @@ def _same_run(a: dict, b: dict) -> bool:
     # compared as JSON: a checkpoint's config comes back from JSON (tuples as lists)
     strip = lambda d: json.loads(json.dumps({k: v for k, v in d.items() if k not in RESUMABLE_CHANGES},  # noqa: E731
                                             default=str))
-    return strip(a) == strip(b)
+    return strip(with_defaults(a, TrainConfig)) == strip(b)
 
 
 STALL_WINDOW = 5

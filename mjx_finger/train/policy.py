@@ -39,6 +39,7 @@ import optax
 from mjx_finger.io_utils import write_json
 from mjx_finger.movements import MovementDistribution, Movements, sample_movements, windows
 from mjx_finger.policy import TrackingPolicy, save_policy
+from mjx_finger.train.checkpoint import with_defaults
 from mjx_finger.train.policy_scores import summary_mm, thesis_task_rmse_m, track_rmse_m
 
 
@@ -310,7 +311,8 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     if resume:
         params, both, saved = load_checkpoint(out, params, (bc_state, opt_state))
         bc_state, opt_state = both
-        if saved["config"] != state["config"] | {"out": saved["config"]["out"]}:  # the same run, maybe moved
+        saved_config = json.loads(json.dumps(with_defaults(saved["config"], PolicyConfig)))
+        if saved_config != state["config"] | {"out": saved_config["out"]}:  # the same run, maybe moved
             raise PolicyTrainingError("--resume: the checkpoint was written by a different configuration; "
                                       "use another --out")
         state = saved
