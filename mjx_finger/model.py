@@ -113,6 +113,18 @@ def add_piano_key(spec: mujoco.MjSpec, *, stroke_m: float = KEY_STROKE_M, mass_k
     pad.solref = list(KEY_CONTACT_SOLREF)
 
 
+def _set_damping(spec: mujoco.MjSpec, joint: str, damping_nms: float) -> None:
+    old = spec.joint(joint).damping
+    spec.joint(joint).damping = [damping_nms, *old[1:]]
+
+
+def _set_mass(body, mass_kg: float) -> None:
+    """A phalanx's mass; its inertia scales along (a rod's m*l^2/12)."""
+    ratio = mass_kg / body.mass
+    body.mass = mass_kg
+    body.inertia = [i * ratio for i in body.inertia]
+
+
 def load_spec(
     path: str | pathlib.Path | None = None,
     *,
@@ -158,29 +170,23 @@ def load_spec(
         for joint, value in damping_nms.items():
             if not (value >= 0 and math.isfinite(value)):
                 raise ModelError(f"damping for {joint} must be >= 0 N*m*s/rad, got {value}")
-            old = spec.joint(joint).damping
-            spec.joint(joint).damping = [float(value), *old[1:]]
+            _set_damping(spec, joint, float(value))
     if masses_kg:
         _check_keys("body(ies) in masses_kg", masses_kg, C.BODIES)
         for body_name, mass in masses_kg.items():
             if not (mass > 0 and math.isfinite(mass)):
                 raise ModelError(f"mass of {body_name} must be > 0 kg, got {mass}")
-            body = spec.body(body_name)
-            ratio = mass / body.mass  # rod inertia m*l^2/12 scales with the mass
-            body.mass = float(mass)
-            body.inertia = [i * ratio for i in body.inertia]
+            _set_mass(spec.body(body_name), float(mass))
     for name, factor in (("damping_scale", damping_scale), ("mass_scale", mass_scale)):
         if not (factor > 0 and math.isfinite(factor)):
             raise ModelError(f"{name} must be a factor > 0, got {factor}")
     if damping_scale != 1.0:
         for joint in C.JOINTS:
-            old = spec.joint(joint).damping
-            spec.joint(joint).damping = [float(old[0]) * damping_scale, *old[1:]]
+            _set_damping(spec, joint, float(spec.joint(joint).damping[0]) * damping_scale)
     if mass_scale != 1.0:
         for body_name in C.BODIES:
             body = spec.body(body_name)
-            body.mass = float(body.mass) * mass_scale
-            body.inertia = [i * mass_scale for i in body.inertia]
+            _set_mass(body, float(body.mass) * mass_scale)
     if joint_range_deg:
         _check_keys("joint(s) in joint_range_deg", joint_range_deg, C.JOINTS)
         for joint, (lo, hi) in joint_range_deg.items():

@@ -10,15 +10,16 @@ XLA:CPU's LLVM backend without optimisation compiles the trainer's gradient in 1
 of 17 s and runs it 3x slower (150 vs 52 ms), the same gradient to 8e-14
 (``bench/compile_opt_level.py``).  The tests check what the code computes, not how fast;
 ``MJX_FINGER_TEST_XLA_O0=0`` compiles as a user's run does."""
-if os.environ.get("MJX_FINGER_TEST_XLA_O0", "1") != "0" and "xla_backend_optimization_level" not in os.environ.get(
-        "XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + TEST_XLA_FLAG).strip()
-
 
 
 def with_xla_flag(flag: str) -> str:
     """``XLA_FLAGS`` for a command a test starts: the suite's flags plus ``flag``."""
     return (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+
+
+if os.environ.get("MJX_FINGER_TEST_XLA_O0", "1") != "0" and "xla_backend_optimization_level" not in os.environ.get(
+        "XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = with_xla_flag(TEST_XLA_FLAG)
 
 
 import jax  # noqa: E402  (after XLA_FLAGS: the backend reads it when it starts)

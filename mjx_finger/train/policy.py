@@ -543,7 +543,7 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     from mjx_finger.train.loop import DEFAULT_CACHE_DIR
 
     fields = {f.name for f in dataclasses.fields(PolicyConfig)} - {"cache_dir"}
-    given = {k: (tuple(v) if k in ("damping_scale", "mass_scale") else v) for k, v in vars(args).items() if k in fields}
+    given = {k: tuple(v) if isinstance(v, list) else v for k, v in vars(args).items() if k in fields}  # nargs: lists
     config = PolicyConfig(**given,
                           cache_dir=str(DEFAULT_CACHE_DIR) if args.cache_dir is None else args.cache_dir)
     try:
