@@ -1,8 +1,13 @@
-"""Scratch measurement (stop 30, not wired into the package): trace the MJX step once with
-``jax.make_jaxpr`` and hand ``scan_with_jacobian_vjp`` the jaxpr as the step, instead of
-letting it trace the Python step for the primal scan, the custom VJP's forward and the two
-tangent passes.  Prints trace / lower / compile seconds of the trainer's default gradient and
-its run time.  ``python bench/trace_once_experiment.py plain`` vs ``... cached``."""
+"""Scratch measurement (stop 30; stop 34): trace the MJX step once with ``jax.make_jaxpr``
+and hand ``scan_with_jacobian_vjp`` the jaxpr as the step, instead of letting it trace the
+Python step for the custom VJP's forward scan and the two tangent passes.  Prints trace /
+lower / compile seconds of the trainer's default gradient and its run time.
+
+Since stop 34 the package does this itself (``mjx_finger.adjoint.trace_once``), so ``plain``
+measures the package as it is; run ``plain`` in a checkout before that commit for the old
+figure.  ``jit`` wraps the step in its own ``jax.jit`` instead (JAX's trace cache): slower to
+trace (20.4 s against 14.4 s plain, stop 34), because the jit's jaxpr is transformed again
+for every tangent pass.  ``python bench/trace_once_experiment.py plain|cached|jit``."""
 
 import pathlib
 import sys
@@ -41,6 +46,9 @@ def scan_with_step_traced_once(step, args, carry0, us, ks, **kw):
 def main(mode: str) -> None:
     if mode == "cached":
         sim.scan_with_jacobian_vjp = scan_with_step_traced_once
+    elif mode == "jit":  # the step under its own jit: JAX traces its Python once per signature
+        plain = adjoint.scan_with_jacobian_vjp
+        sim.scan_with_jacobian_vjp = lambda step, *a, **kw: plain(jax.jit(step), *a, **kw)
     m, target, ctrl, p = G.grasp_problem(fixed_tendons=True)
     vg = jax.jit(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, "jacobian")))
     t0 = time.perf_counter()

@@ -32,12 +32,37 @@ from __future__ import annotations
 from typing import Callable
 
 import jax
+import jax.extend as jex
 import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
 DEFAULT_CHUNK = 64
 """Steps per vectorised Jacobian batch: bounds the memory of the backward pass
 (``chunk x tangents`` MJX evaluations at once) for long horizons and batched studies."""
+
+
+def trace_once(step: Callable) -> Callable:
+    """``step``, traced once per input signature and replayed from its jaxpr after that.
+
+    The adjoint rules call the step three times inside one trace (the custom VJP's forward
+    scan, then one forward-mode pass per tangent group), and each call runs MJX's Python
+    again; replaying the recorded jaxpr under the outer transformations is faster (the
+    trainer's value and gradient traces in 10.7 s instead of 14.4 s, the same loss to the
+    last bit: ``bench/trace_once_experiment.py``).  The recording lives in the returned
+    function, so it never outlives the trace that made it."""
+    recorded = {}
+
+    def replay(*inputs):
+        leaves, tree = jax.tree_util.tree_flatten(inputs)
+        key = (tree, tuple((jnp.shape(x), jnp.result_type(x)) for x in leaves))
+        if key not in recorded:
+            closed, out_shape = jax.make_jaxpr(lambda *xs: step(*jax.tree_util.tree_unflatten(tree, xs)),
+                                               return_shape=True)(*leaves)
+            recorded[key] = jex.core.jaxpr_as_fun(closed), jax.tree_util.tree_structure(out_shape)
+        run_jaxpr, out_tree = recorded[key]
+        return jax.tree_util.tree_unflatten(out_tree, run_jaxpr(*leaves))
+
+    return replay
 
 
 def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | None = None,
@@ -66,6 +91,7 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
     if tangent_groups is not None and sorted(i for g in tangent_groups for i in g) != list(range(n_parts)):
         raise ValueError(f"tangent_groups {tangent_groups} must hold each of 0 .. {n_parts - 1} (the carry's "
                          f"{n_parts - 1} leaves, then the inputs) exactly once")
+    step = trace_once(step)
 
     def forward(args, carry0, us, ks, keep_carries: bool):
         def body(c, x):
@@ -193,6 +219,8 @@ def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callabl
     parameters as tangents, so its forward-mode pass costs what the open-loop rule's does.
     ``tangent_groups`` index ``carry leaves + [u]`` as there.
     """
+    phys_step = trace_once(phys_step)
+
     def forward(args, theta, carry0, hidden0, xs, ks, keep: bool):
         def body(state, inp):
             c, h = state

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_finger.adjoint import scan_with_jacobian_vjp
+from mjx_finger.adjoint import scan_with_jacobian_vjp, trace_once
 
 
 def _step(args, carry, u, k):
@@ -39,6 +39,38 @@ def test_grouped_jacobian_rule_equals_reverse_mode(groups):
     for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(got)):
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
     assert float(jnp.max(jnp.abs(ref[0]))) > 0
+
+
+def test_the_step_runs_its_python_once_per_signature():
+    """The rule records the step once and replays it for the custom VJP's forward scan and
+    every tangent pass (``trace_once``): the gradient is reverse mode's, the Python ran once."""
+    calls = []
+
+    def counted(args, carry, u, k):
+        calls.append(jnp.shape(carry[0]))
+        return _step(args, carry, u, k)
+
+    rng = np.random.default_rng(1)
+    us = jnp.asarray(rng.normal(size=(7, 4)))
+    carry0 = (jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=1)))
+
+    def loss(us, a):  # the model constant is a tracer of the outer jit, as the trainer's can be
+        s = scan_with_jacobian_vjp(counted, (a,), carry0, us, jnp.arange(7), chunk=3, tangent_groups=((0,), (1, 2, 3)))
+        return sum(jnp.sum(jnp.sin(x) ** 2) for x in jax.tree_util.tree_leaves(s))
+
+    got = jax.jit(jax.grad(loss))(us, jnp.array(0.7))
+    assert len(calls) == 1  # unwrapped: once for the forward scan, once per tangent group
+    ref = jax.grad(_loss)(us, carry0, "reverse")
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+    replay, args = trace_once(counted), (jnp.array(0.7),)
+    calls.clear()
+    for x, v in ((carry0[0], carry0[1]), (carry0[0] + 1, carry0[1]), (jnp.ones(3), jnp.ones(3))):
+        out = replay(args, (x, v, carry0[2]), us[0], 0)  # a new shape is a new signature: recorded again
+        ref_out = _step(args, (x, v, carry0[2]), us[0], 0)
+        for a, b in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref_out)):
+            np.testing.assert_array_equal(a, b)
+    assert calls == [(2,), (3,)]
 
 
 def test_tangent_groups_must_cover_each_input_once():

@@ -237,6 +237,8 @@ def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_pat
     assert train_policy(half, progress=False, stop_after_steps=2)["interrupted_at_step"] == 2
     resumed = train_policy(half, resume=True, progress=False)
     assert resumed["heldout_rmse_mm"] == full["heldout_rmse_mm"]
+    assert full["trace_cache"] in ("exported", "loaded")  # "loaded" where the suite's cache already holds it
+    assert resumed["trace_cache"] == "loaded"  # the resume skipped the trace
     assert resumed["apg_steps"] == 4 and resumed["bc_steps"] == 3
     for f in ("metrics.json", "loss.png", "heldout_rmse.png", "checkpoint.npz", "checkpoint.json",
               "policy/policy.json", "policy/policy_params.npz"):

@@ -365,8 +365,16 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
         upd, s = opt.update(g, s, p)
         return optax.apply_updates(p, upd), s, loss, rmse, optax.tree.norm(g)
 
-    update = jax.jit(update)
     place = _batch_placement(config.devices)
+    if config.devices and config.devices > 1:
+        update = jax.jit(update)
+    else:  # one device: the trace is stored with the compilation cache, a resumed run skips it
+        from mjx_finger.train.traced import LazyCachedJit
+
+        program = {k: v for k, v in json.loads(json.dumps(dataclasses.asdict(config))).items()
+                   if k not in ("out", "cache_dir", "checkpoint_every", "init_policy")}
+        update = LazyCachedJit(update, name="policy-update", description=program | {"jacobian_chunk": chunk},
+                               cache_dir=config.cache_dir)
     bar = tqdm(total=config.steps, initial=state["step"], disable=not progress, desc="policy/apg", unit="it")
     compile_s = None
     stopped_early = False
@@ -418,7 +426,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
                   timing={"data_s": data_s, "bc_s": bc_s, "apg_compile_s": compile_s, "apg_s": apg_s,
                           "apg_window_rollouts_per_s": n_rollouts / apg_s if apg_s > 0 and n_rollouts else None,
                           "apg_steps_timed": max(0, state["step"] - 1)},
-                  stopped_at_time_budget=stopped_early)
+                  stopped_at_time_budget=stopped_early, trace_cache=getattr(update, "status", "jit"))
 
 
 def _initial_params(policy: TrackingPolicy, config: PolicyConfig) -> tuple[dict, dict | None]:
@@ -457,7 +465,7 @@ def _adam_step(loss_fn, opt, params, opt_state, batch):
 
 
 def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timing: dict,
-           stopped_at_time_budget: bool = False) -> dict:
+           stopped_at_time_budget: bool = False, trace_cache: str | None = None) -> dict:
     """Evaluate on the held-out set and the thesis tasks; write metrics and figures."""
     from mjx_finger import plots
 
@@ -470,6 +478,7 @@ def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timi
         "thesis_tasks_rmse_mm": {k: 1e3 * v for k, v in tasks.items()},
         "bc_steps": len(state["bc_losses"]), "apg_steps": state["step"], "apg_steps_planned": config.steps,
         "stopped_at_time_budget": stopped_at_time_budget,
+        "trace_cache": trace_cache,  # the policy-gradient step: "loaded" (a stored trace), "exported", "jit"
         "final_bc_force_rmse_n": policy.max_force_n * math.sqrt(state["bc_losses"][-1]) if state["bc_losses"] else None,
         "final_window_rmse_mm": state["window_rmse_mm"][-1] if state["window_rmse_mm"] else None,
         "timing_s": {**timing, "eval_s": eval_s, "wall_s": state["wall_s"]},
