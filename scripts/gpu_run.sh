@@ -105,7 +105,7 @@ continue)  # continue training a policy folder (INIT_POLICY, default the shipped
     --window-steps "${WINDOW_STEPS:-400}" --lr "${POLICY_LR:-5e-4}" --checkpoint-every 50 --seed "${SEED:-0}" \
     --posture-fraction "${POSTURE_FRACTION:-0.9}" --time-budget "${POLICY_BUDGET:-520}" --finish-at-time-budget \
     ${POLICY_ARGS:-}  # e.g. POLICY_ARGS="--damping-scale 0.8 1.3 --mass-scale 0.8 1.3"
-  mkdir -p "$OUT/policy_continue" && cp /tmp/policy_continue/metrics.json /tmp/policy_continue/loss.png \
+  mkdir -p "$OUT/policy_continue" && cp /tmp/policy_continue/metrics.json /tmp/policy_continue/loss.png /tmp/policy_continue/heldout_rmse.png \
     /tmp/policy_continue/policy/policy.json /tmp/policy_continue/policy/policy_params.npz "$OUT/policy_continue/"
   ;;
 policy)  # GPU policy training across a stop: --time-budget leaves a checkpoint, --resume finishes
