@@ -47,9 +47,10 @@ def trace_once(step: Callable) -> Callable:
     The adjoint rules call the step three times inside one trace (the custom VJP's forward
     scan, then one forward-mode pass per tangent group), and each call runs MJX's Python
     again; replaying the recorded jaxpr under the outer transformations is faster (the
-    trainer's value and gradient traces in 10.7 s instead of 14.4 s, the same loss to the
-    last bit: ``bench/trace_once_experiment.py``).  The recording lives in the returned
-    function, so it never outlives the trace that made it."""
+    trainer's default value and gradient traces in ~10 s instead of ~14 s on one core, the
+    same loss to the last bit: ``bench/trace_once_experiment.py``, ``docs/benchmarks.md``).
+    The recording lives in the returned function, so it never outlives the trace that made
+    it."""
     recorded = {}
 
     def replay(*inputs):
