@@ -92,11 +92,15 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
     if tangent_groups is not None and sorted(i for g in tangent_groups for i in g) != list(range(n_parts)):
         raise ValueError(f"tangent_groups {tangent_groups} must hold each of 0 .. {n_parts - 1} (the carry's "
                          f"{n_parts - 1} leaves, then the inputs) exactly once")
-    step = trace_once(step)
+    # the VJP's forward scan and its tangent passes replay one trace; the primal scan (no
+    # derivative taken) traces the step itself, once
+    replayed = trace_once(step)
 
     def forward(args, carry0, us, ks, keep_carries: bool):
+        step_fn = replayed if keep_carries else step
+
         def body(c, x):
-            c2, s = step(args, c, *x)
+            c2, s = step_fn(args, c, *x)
             return c2, ((s, c) if keep_carries else s)
 
         return jax.lax.scan(body, carry0, (us, ks))[1]
@@ -114,7 +118,7 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
         c_flat0, unravel_c = ravel_pytree(first_row(carries))
         _, unravel_u = ravel_pytree(first_row(us))
         nc = c_flat0.shape[0]
-        jc, js = _step_jacobians(step, args, carries, us, ks, chunk, tangent_groups)
+        jc, js = _step_jacobians(replayed, args, carries, us, ks, chunk, tangent_groups)
         gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_samples)
 
         def adjoint(lam_next, inp):
@@ -220,14 +224,16 @@ def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callabl
     parameters as tangents, so its forward-mode pass costs what the open-loop rule's does.
     ``tangent_groups`` index ``carry leaves + [u]`` as there.
     """
-    phys_step = trace_once(phys_step)
+    replayed = trace_once(phys_step)  # as in scan_with_jacobian_vjp: the VJP's passes share one trace
 
     def forward(args, theta, carry0, hidden0, xs, ks, keep: bool):
+        step_fn = replayed if keep else phys_step
+
         def body(state, inp):
             c, h = state
             x, k = inp
             u, h2, p = policy_step(theta, c, h, x)
-            c2, s = phys_step(args, c, u, k)
+            c2, s = step_fn(args, c, u, k)
             return (c2, h2), ((s, p), (c, h, u)) if keep else (s, p)
 
         return jax.lax.scan(body, (carry0, hidden0), (xs, ks))[1]
@@ -246,7 +252,7 @@ def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callabl
         c_row = first_row(cs)
         c_flat0, unravel_c = ravel_pytree(c_row)
         nc = c_flat0.shape[0]
-        jc, js = _step_jacobians(phys_step, args, cs, us, ks, chunk, tangent_groups)
+        jc, js = _step_jacobians(replayed, args, cs, us, ks, chunk, tangent_groups)
         gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_s)
 
         def adjoint(state, inp):

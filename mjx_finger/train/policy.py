@@ -220,13 +220,14 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(_schedule(config.lr, config.steps)))
     params, started_from = _initial_params(policy, config)
     bc_state, opt_state = bc_opt.init(params), opt.init(params)
+    config_json = json.loads(json.dumps(dataclasses.asdict(config)))  # tuples as lists, as a checkpoint reads back
     state = {"phase": "bc", "step": 0, "bc_losses": [], "losses": [], "window_rmse_mm": [], "apg_step_s": [], "wall_s": 0.0,
-             "config": json.loads(json.dumps(dataclasses.asdict(config)))}
+             "config": config_json}
     if resume:
         params, both, saved = load_checkpoint(out, params, (bc_state, opt_state))
         bc_state, opt_state = both
         saved_config = json.loads(json.dumps(with_defaults(saved["config"], PolicyConfig)))
-        if saved_config != state["config"] | {"out": saved_config["out"]}:  # the same run, maybe moved
+        if saved_config != config_json | {"out": saved_config["out"]}:  # the same run, maybe moved
             raise PolicyTrainingError("--resume: the checkpoint was written by a different configuration; "
                                       "use another --out")
         state = saved
@@ -285,7 +286,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     else:  # one device: the trace is stored with the compilation cache, a resumed run skips it
         from mjx_finger.train.traced import LazyCachedJit
 
-        program = {k: v for k, v in json.loads(json.dumps(dataclasses.asdict(config))).items()
+        program = {k: v for k, v in config_json.items()
                    if k not in ("out", "cache_dir", "checkpoint_every", "init_policy")}
         update = LazyCachedJit(update, name="policy-update", description=program | {"jacobian_chunk": chunk},
                                cache_dir=config.cache_dir)
