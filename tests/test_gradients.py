@@ -42,6 +42,14 @@ def central_difference(value, x, v, eps):
     return (float(value(jnp.asarray(x + eps * v))) - float(value(jnp.asarray(x - eps * v)))) / (2 * eps)
 
 
+def compiled_value_and_grad(loss):
+    """``(value, grad)`` of ``loss`` from one compiled ``value_and_grad`` (the finite
+    differences evaluate the loss through the same program: one MJX compile per test,
+    not two)."""
+    vg = jax.jit(jax.value_and_grad(loss))
+    return (lambda x: vg(x)[0]), (lambda x: vg(x)[1])
+
+
 def limit_fraction(m, traj) -> float:
     """Fraction of the steps with a joint within 0.5 degree of (or beyond) a limit."""
     ids = [m.joint(j).id for j in C.JOINTS]
@@ -55,7 +63,7 @@ def limit_fraction(m, traj) -> float:
 def grasp():
     g = G.grasp_setup()
     flat0, losses = G.grasp_problem(["jacobian"])
-    return g, jax.jit(losses["jacobian"]), jax.jit(jax.grad(losses["jacobian"]))
+    return (g, *compiled_value_and_grad(losses["jacobian"]))
 
 
 def test_grasp_gradient_matches_finite_differences_where_joints_ride_their_limits(grasp):
@@ -99,7 +107,7 @@ def test_keystroke_gradient_matches_finite_differences_in_contact_with_the_key()
         tr = S.rollout(mx, f, qpos0=q0, reflex=reflex, gradient="jacobian")
         return jnp.sum(tr.key_depth_m ** 2) + jnp.mean(tr.tip_xz_m ** 2) + 1e-3 * jnp.mean(tr.tendon_force_n ** 2)
 
-    value, grad = jax.jit(loss), jax.jit(jax.grad(loss))
+    value, grad = compiled_value_and_grad(loss)
     depth = np.asarray(S.rollout_c(m, forces, qpos0=qpos0, reflex=reflex).key_depth_m)
     assert depth.max() > 1e-3  # the key is pressed: contact is active
     rs = np.random.RandomState(1)
@@ -115,7 +123,7 @@ def test_keystroke_gradient_matches_finite_differences_in_contact_with_the_key()
 def test_identification_gradient_matches_finite_differences():
     """Reverse mode through the replay of one recording w.r.t. the identified parameters."""
     flat0, losses = G.sysid_problem(["reverse"], n_recordings=1)
-    value, grad = jax.jit(losses["reverse"]), jax.jit(jax.grad(losses["reverse"]))
+    value, grad = compiled_value_and_grad(losses["reverse"])
     rs = np.random.RandomState(2)
     v = rs.randn(flat0.size)
     v /= np.linalg.norm(v)
@@ -139,7 +147,9 @@ def test_minimal_hinge_on_its_limit(mode):
     state = M.settled_state(mjx.put_model(m))
     m.opt.iterations, m.opt.ls_iterations = 4, 8
     f = M.qvel_after(mjx.put_model(m), constraint_solve.step, state)
-    derivative = float(jax.jit(jax.jacfwd(f) if mode == "forward" else jax.grad(f))(M.U))
-    fj = jax.jit(f)
-    fd = float((fj(M.U + 1e-5) - fj(M.U - 1e-5)) / 2e-5)
+    u = jnp.asarray(M.U)
+    # one compiled program gives the value (for the differences) and the derivative
+    both = jax.jit((lambda x: jax.jvp(f, (x,), (jnp.ones_like(x),))) if mode == "forward" else jax.value_and_grad(f))
+    derivative = float(both(u)[1])
+    fd = float((both(u + 1e-5)[0] - both(u - 1e-5)[0]) / 2e-5)
     assert derivative == pytest.approx(fd, rel=1e-6)  # 0.3315; MJX's own step gives 2.156

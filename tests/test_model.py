@@ -59,7 +59,7 @@ def test_mjx_tendon_geometry_matches_c_and_is_finite(finger_model, finger_mjx):
     lo = np.deg2rad([C.JOINT_RANGE_DEG[j][0] for j in C.JOINTS])
     hi = np.deg2rad([C.JOINT_RANGE_DEG[j][1] for j in C.JOINTS])
     qs = np.vstack([np.zeros(3), lo, hi, rng.uniform(lo, hi, size=(40, 3))])
-    arms_mjx = np.asarray(jax.vmap(moment_arms_fn(finger_mjx))(jnp.asarray(qs)))
+    arms_mjx = np.asarray(jax.jit(jax.vmap(moment_arms_fn(finger_mjx)))(jnp.asarray(qs)))  # one compile, not op by op
     assert np.all(np.isfinite(arms_mjx)), "NaN/inf tendon-length Jacobian in MJX"
     arms_c = moment_arms_c(finger_model, qs)
     np.testing.assert_allclose(arms_mjx, arms_c, atol=1e-9)

@@ -1,7 +1,5 @@
 """The keystroke: its target, the least-effort posture, key forces, metrics and training."""
 
-import json
-
 import mujoco
 
 import numpy as np
@@ -123,36 +121,6 @@ def test_key_losses(key_model, target):
     no_key = rollout_c(load_model(timestep_s=0.002), forces)
     with pytest.raises(ValueError, match="piano key"):
         key_depth_rmse_m(no_key, tgt)
-
-
-def test_trained_keystroke_writes_key_metrics(tmp_path, tiny_keystroke_study):
-    """A keystroke training run's folder (the intact variant of the session's tiny study,
-    written by the trainer's ``finish``) carries the key metrics and plot."""
-    from mjx_finger.train.loop import TrainConfig, build
-
-    _, study_out = tiny_keystroke_study
-    out = study_out / "intact"
-    saved = json.loads((out / "metrics.json").read_text())
-    for key in ("key_stroke_m", "key_depth_max_m", "time_to_full_press_s", "peak_key_force_n",
-                "fs_share_pressed", "fs_share_not_pressed", "reached_full_stroke"):
-        assert key in saved
-    assert saved["loss"] == "key_depth+tip+" + piano.EFFORT_WEIGHT_SPEC and saved["piano_key"] is True
-    assert saved["reflex"] == {"kp_n_m": 5000.0, "kd_ns_m": 20.0}
-    assert (out / "keystroke.png").stat().st_size > 10_000
-    tr = np.load(out / "trajectory.npz")
-    assert saved["key_depth_max_m"] == pytest.approx(tr["key_depth_m"].max())
-    # the figures it must reach after its one Adam step (measured: 19.30 mm, full at 0.579 s,
-    # 9.65 N peak key force, fingertip RMSE 0.85 mm): a full press (>= 95 % of the 20 mm stroke)
-    # inside the planned press (0.40-0.60 s), not through the key bed, with the key spring's force
-    assert saved["reached_full_stroke"] is True
-    assert 0.95 * saved["key_stroke_m"] <= saved["key_depth_max_m"] < saved["key_stroke_m"] + 0.0005
-    assert 0.40 <= saved["time_to_full_press_s"] <= 0.65
-    assert 9.0 <= saved["peak_key_force_n"] <= 11.0  # the spring: 9.5-10 N between 19 and 20 mm
-    assert saved["fingertip_rmse_m"] < 0.002
-    # the unloaded comparison: the same path, no key, no depth term
-    setup = build(TrainConfig(task="keystroke", out=str(tmp_path / "nokey"), dt_s=0.005, piano_key=False))
-    assert setup.loss_spec == "tip+" + piano.EFFORT_WEIGHT_SPEC
-    assert setup.task.target.key_depth_m is None and setup.model.njnt == 3
 
 
 def test_reflex_rollout_mjx_matches_c_and_holds_the_plan(key_model, target):

@@ -79,7 +79,7 @@ def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(s
     np.testing.assert_allclose(np.asarray(tr.tendon_force_n), tr_c.tendon_force_n, rtol=0, atol=1e-10)
     v = np.random.default_rng(1).normal(size=flat.size)
     v /= np.linalg.norm(v)
-    f_value = jax.jit(lambda f: loss(f, "jacobian")[0])
+    f_value = lambda f: value_grad(f)[0][0]  # noqa: E731  (the same compiled program: one compile)
     fd = [(float(f_value(flat + e * v)) - float(f_value(flat - e * v))) / (2 * e) for e in (1e-5, 1e-6)]
     assert abs(fd[0] - fd[1]) <= 1e-4 * abs(fd[1])  # smooth along v
     assert float(grad @ v) == pytest.approx(fd[1], rel=1e-5)  # measured ~3e-8 relative (150 steps, scratch)

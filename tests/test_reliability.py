@@ -4,10 +4,8 @@ training run resumes to the same result."""
 import json
 import os
 import pathlib
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest

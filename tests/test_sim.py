@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from mjx_finger import angles
-from mjx_finger import constants as C
 from mjx_finger import sim as S
 from mjx_finger.params import ParamIndex, PhysicalParams, apply_params
 
@@ -60,33 +59,38 @@ def test_trajectory_conventions(finger_model, finger_mjx, rollout_1s):
     np.testing.assert_allclose(tr.tip_xz_m, tip, atol=1e-12)
 
 
-def test_vmap_batches_rollouts(finger_mjx):
-    T = 120
-    batch = np.stack([p[:T] for p in _profiles(T).values()])
+def test_vmap_batches_rollouts(finger_mjx, rollout_1s):
+    T = 1001  # the 1 s profiles: the single rollout is the program the tests above compiled
+    batch = np.stack(list(_profiles(T).values()))
     fn = jax.jit(jax.vmap(S.rollout, in_axes=(None, 0)))
     tr = fn(finger_mjx, batch)
     assert tr.q_rad.shape == (3, T, 3)
-    single = jax.jit(S.rollout)(finger_mjx, batch[1])
+    single = rollout_1s(finger_mjx, batch[1])
     np.testing.assert_allclose(tr.q_rad[1], single.q_rad, atol=1e-12)
 
 
 @pytest.fixture(scope="module")
 def grad_setup(finger_model, finger_mjx):
-    """Loss and its gradient w.r.t. forces and physical parameters, compiled once."""
+    """Loss and its gradient w.r.t. forces, physical parameters and the initial joint angles,
+    from one compiled ``value_and_grad`` (the finite differences and the limit-pose test use
+    the same program): ``(forces, params, qpos0, loss, grad)``."""
     T = 150
     index = ParamIndex.from_model(finger_model)
     forces = _profiles(T)["mixed"]
 
-    def loss(forces, params):
-        tr = S.rollout(apply_params(finger_mjx, index, params), forces)
+    def loss(forces, params, qpos0):
+        tr = S.rollout(apply_params(finger_mjx, index, params), forces, qpos0=qpos0)
         return jnp.mean((tr.tip_xz_m - jnp.array([0.15, -0.05])) ** 2) + 0.01 * jnp.mean(tr.qdot_rad_s**2)
 
-    return forces, PhysicalParams.nominal(finger_model), jax.jit(loss), jax.jit(jax.grad(loss, argnums=(0, 1)))
+    vg = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
+    qpos0 = jnp.asarray(finger_model.qpos0)
+    return (forces, PhysicalParams.nominal(finger_model), qpos0, (lambda f, p, q0=qpos0: vg(f, p, q0)[0]),
+            (lambda f, p, q0=qpos0: vg(f, p, q0)[1]))
 
 
 def test_gradients_are_finite_and_match_finite_differences(grad_setup):
-    forces, params, loss, grad = grad_setup
-    g_forces, g_params = grad(forces, params)
+    forces, params, _, loss, grad = grad_setup
+    g_forces, g_params, _ = grad(forces, params)
     leaves = [g_forces, *jax.tree_util.tree_leaves(g_params)]
     assert all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
     rng = np.random.default_rng(1)
@@ -110,13 +114,14 @@ def test_gradients_are_finite_and_match_finite_differences(grad_setup):
     assert worst < 1e-3
 
 
-def test_gradient_at_the_straight_start_pose_with_limits_active(finger_mjx):
-    """q = 0 (degenerate for wraps) and a pose pressed into the limits: no NaN."""
-    T = 40
-    grad = jax.jit(jax.grad(lambda f, q0: jnp.sum(S.rollout(finger_mjx, f, qpos0=q0).q_rad[-1])))  # one compile
+def test_gradient_at_the_straight_start_pose_with_limits_active(grad_setup):
+    """q = 0 (degenerate for wraps) and a pose pressed into the limits, 20 N on every tendon:
+    no NaN in the gradient w.r.t. the forces, the physical parameters or the start pose."""
+    forces, params, _, _, grad = grad_setup
     for q0 in (np.zeros(3), np.deg2rad([84.5, 119.5, 99.5])):
-        g = grad(jnp.full((T, 4), 20.0), jnp.asarray(q0))
-        assert bool(jnp.all(jnp.isfinite(g)))
+        g = grad(np.full(forces.shape, 20.0), params, jnp.asarray(q0))  # a strong dtype: no retrace
+        leaves = jax.tree_util.tree_leaves(g)
+        assert leaves and all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
 
 
 @pytest.mark.parametrize("forces, match", [

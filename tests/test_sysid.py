@@ -214,6 +214,7 @@ def test_sheath_friction_parameter_and_hook(tmp_path):
 
 def test_apply_params_recomputes_invweight0_like_the_compiler():
     """dof/tendon invweight0 (the friction rows' regularisation) follow the edited masses and arms."""
+    import jax
     import jax.numpy as jnp
 
     from mjx_finger.model import compile_spec
@@ -221,7 +222,8 @@ def test_apply_params_recomputes_invweight0_like_the_compiler():
     phys = {**_thesis_inside_bounds(), "mass_scale": np.array([1.5, 0.6, 1.9]),
             "arm_scale": np.linspace(0.75, 1.25, len(S.CROSSINGS)), "com_fraction": np.array([0.4, 0.6, 0.35])}
     problem = S.Problem()
-    mx = S.apply_params(problem.mx, problem.idx, {k: jnp.asarray(v) for k, v in phys.items()})
+    # jitted: one compile, not one per operation (the eager version took ~30 s)
+    mx = jax.jit(lambda p: S.apply_params(problem.mx, problem.idx, p))({k: jnp.asarray(v) for k, v in phys.items()})
     m = compile_spec(S.build_spec(phys))
     np.testing.assert_allclose(np.asarray(mx.dof_invweight0), m.dof_invweight0, rtol=1e-6)
     np.testing.assert_allclose(np.asarray(mx.tendon_invweight0), m.tendon_invweight0, rtol=1e-6)
