@@ -37,6 +37,17 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 SHARED = REPO.parent / "shared"
 
 
+def pytest_collection_modifyitems(config, items):
+    """Each test's ``xdist_group`` is its file (``pytest -n 2 --dist loadgroup``, the CI command):
+    a file's tests share one worker and its module fixtures, as with ``--dist loadfile``.  A
+    test marked ``pytest.mark.xdist_group("tests/test_x.py")`` runs on that file's worker
+    instead, where the program it needs is compiled already (the compilation cache is shared
+    between workers, but a program two workers compile at the same time is compiled twice)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
 @pytest.fixture(scope="session")
 def small_reference(tmp_path_factory):
     """A 0.15 s joint-angle reference (a steady flexion of all three joints): the training

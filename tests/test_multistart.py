@@ -28,6 +28,7 @@ def _run_cli(args, devices: int):
     return proc
 
 
+@pytest.mark.xdist_group("tests/test_train.py")  # its single run is test_train's program: one compile
 def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run(tmp_path, small_reference):
     from mjx_finger.train.loop import TrainConfig, train
 
