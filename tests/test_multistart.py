@@ -126,30 +126,33 @@ STUDY_OVER_DEVICES = r"""
 import json, sys
 from mjx_finger.train.study import load_study, run_study
 study = load_study(sys.argv[1])
-options = dict(task="grasp", steps=2, dt_s=0.02, progress=False, optimizer="adam", cache_dir=sys.argv[3])
+options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", cache_dir=sys.argv[3])
 split = run_study(study, sys.argv[2] + "/split", devices=2, **options)
-one = run_study(study, sys.argv[2] + "/one", vmap=True, **options)
-print(json.dumps({k: [[v["name"], v["final_loss"]] for v in r["variants"]] for k, r in (("split", split), ("one", one))}))
+alone = run_study(study, sys.argv[2] + "/alone", vmap=False, **options)
+print(json.dumps({k: [[v["name"], v["final_loss"]] for v in r["variants"]] for k, r in (("split", split), ("alone", alone))}))
 """
 
 
+@pytest.mark.xdist_group("tests/test_surgery.py")  # the variants trained alone: the interrupted study's program
 def test_study_splits_its_batch_over_two_devices(tmp_path):
     """``study --devices 2``: three variants (one padding lane) over two host devices give the
-    numbers of the same vmapped batch on one device."""
+    numbers of each variant trained alone (``vmap=False``, one device).  The options and the
+    varying model fields are those of ``test_surgery``'s interrupted study (grasp at 20 ms, 4
+    Adam steps, FS weakened to 0.8 N), so the variant-alone step is one stored trace for both."""
     study_file = tmp_path / "s.json"
     study_file.write_text(json.dumps({"name": "s", "variants": [
-        {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]},
-        {"name": "IO cut", "surgery": [{"op": "cut", "tendon": "IO"}]}]}))
+        {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.02}]},
+        {"name": "FS weaker", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.01}]}]}))
     env = dict(os.environ, XLA_FLAGS=with_xla_flag("--xla_force_host_platform_device_count=2"), JAX_PLATFORMS="cpu")
     proc = subprocess.run([sys.executable, "-c", STUDY_OVER_DEVICES, str(study_file), str(tmp_path), JAX_CACHE_DIR],
                           cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert [n for n, _ in res["split"]] == ["intact", "FS cut", "IO cut"]
+    assert [n for n, _ in res["split"]] == ["intact", "FS weak", "FS weaker"]
     assert all(np.isfinite(v) for _, v in res["split"])
-    for (_, a), (_, b) in zip(res["split"], res["one"]):
+    for (_, a), (_, b) in zip(res["split"], res["alone"]):
         assert a == pytest.approx(b, rel=1e-9)
-    assert res["split"][0][1] != res["split"][1][1]  # the variants differ (not one lane copied)
+    assert len({v for _, v in res["split"]}) == 3  # the variants differ (not one lane copied)
     m = json.loads((tmp_path / "split" / "intact" / "metrics.json").read_text())
     assert len(m["batched_with"]) == 3
 

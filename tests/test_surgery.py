@@ -231,7 +231,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
 
     study_file = tmp_path / "two.json"
     study_file.write_text(json.dumps({"name": "two", "variants": [
-        {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.5}]}]}))
+        {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.02}]}]}))
     options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", vmap=False, checkpoint_every=1,
                    cache_dir=JAX_CACHE_DIR)
     whole = S.run_study(S.load_study(study_file), tmp_path / "whole", **options)
