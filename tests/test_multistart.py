@@ -38,6 +38,7 @@ def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((tmp_path / "ms" / "metrics.json").read_text())
     assert m["starts"] == 3 and m["devices"] == 2
+    assert m["trace_cache"] in ("exported", "loaded")  # the sharded batched step's trace is stored
     assert len(m["per_start_final_loss"]) == 3 and len(m["per_start_fingertip_rmse_m"]) == 3
     assert m["best_start"] == int(np.argmin(m["per_start_final_loss"]))
     assert m["final_loss"] == pytest.approx(min(m["per_start_final_loss"]), rel=1e-12)
@@ -55,14 +56,19 @@ def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run
         assert m["per_start_fingertip_rmse_m"][i] < m["per_start_init_fingertip_rmse_m"][i]
 
 
+@pytest.mark.xdist_group("tests/test_train.py")  # after the L-BFGS test, on its worker: its stored trace
 def test_multistart_with_adam(tmp_path, small_reference):
-    """Adam batched: the same compiled value-and-gradient as the L-BFGS test's (same batch shape)."""
+    """Adam batched: the same stored trace and compiled value-and-gradient as the L-BFGS
+    test's (same batch shape and mesh)."""
     proc = _run_cli(["custom", "--reference", str(small_reference), "--optimizer", "adam", "--steps", "3", "--tol",
                      "0", "--seeds", "3", "--devices", "2", "--no-video", "--quiet", "--cache-dir", JAX_CACHE_DIR,
                      "--out", str(tmp_path / "adam")], devices=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((tmp_path / "adam" / "metrics.json").read_text())
     assert m["optimizer"] == "adam" and m["starts"] == 3 and m["devices"] == 2
+    # the batched value and gradient over the two devices was traced once and stored: by the
+    # L-BFGS test if it ran first (same worker), else now
+    assert m["trace_cache"] in ("loaded", "exported")
     losses = json.loads((tmp_path / "adam" / "starts.json").read_text())["losses"]
     assert all(len(x) == 3 and x[-1] < x[0] for x in losses), losses
 

@@ -65,18 +65,32 @@ def lane_loss(setup: loop.Setup, lanes_per_device: int):
     return loss
 
 
+OPTIMISER_ONLY = ("optimizer", "steps", "linesearch", "linesearch_steps", "lr", "clip_norm", "curriculum_stages")
+"""Config fields the batched value and gradient does not depend on (the curriculum's weights
+are its argument): L-BFGS and Adam runs of one problem share its stored trace."""
+
+
 def _batch(setup: loop.Setup, K: int, mesh):
     """``(vg, place, B)``: the jitted batched ``value_and_grad(loss)(params[B], weight[B, T])``,
     the function that pads a lane-stacked tree to ``B`` lanes and shards it over ``mesh``
     (``parallel.shard``), and ``B``."""
+    from mjx_finger.train.traced import LazyCachedJit
+
     B = -(-K // mesh.size) * mesh.size  # lanes, padded to a multiple of the devices
-    vg = jax.jit(jax.vmap(jax.value_and_grad(lane_loss(setup, B // mesh.size))))
+    # traced once per configuration, lane count and mesh, and stored beside the compilation
+    # cache (train/traced.py): L-BFGS and Adam share it, and a later run skips the trace
+    vg = LazyCachedJit(jax.vmap(jax.value_and_grad(lane_loss(setup, B // mesh.size))),
+                       name=f"multistart-{setup.config.task}", cache_dir=setup.config.cache_dir,
+                       description={"config": {k: v for k, v in loop.trace_description(setup.config).items()
+                                               if k not in OPTIMISER_ONLY},
+                                    "what": "batched value_and_grad", "lanes": B, "devices": mesh.size})
     return vg, (lambda tree: shard(tree, mesh)[0]), B
 
 
 def _lbfgs_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
     """Every lane's own host L-BFGS run (``loop.host_lbfgs``), its evaluations batched by
-    :class:`train.batched.LanePool`.  Returns ``(losses, best, last, failure, compile_s, rounds)``."""
+    :class:`train.batched.LanePool`.  Returns ``(losses, best, last, failure, compile_s, rounds,
+    trace_cache)`` (``trace_cache``: the batched step's :class:`train.traced.LazyCachedJit` status)."""
     config = setup.config
     K = jax.tree_util.tree_leaves(params0)[0].shape[0]
     vg, place, _ = _batch(setup, K, mesh)
@@ -124,12 +138,12 @@ def _lbfgs_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
 
     pool = LanePool(vg, place=place, on_round=on_round)
     pool.run([program(i) for i in range(K)], pads=[(last[i], weights[0]) for i in range(K)])
-    return losses, best, last, failure, timing["compile_s"], pool.rounds
+    return losses, best, last, failure, timing["compile_s"], pool.rounds, vg.status
 
 
 def _adam_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
     """Adam on every lane in lockstep: the batched value and gradient, then a vmapped optax
-    update.  Returns ``(losses, best, last, failure, compile_s, rounds)``."""
+    update.  Returns what :func:`_lbfgs_lanes` returns."""
     config = setup.config
     K = jax.tree_util.tree_leaves(params0)[0].shape[0]
     vg, place, B = _batch(setup, K, mesh)
@@ -176,7 +190,7 @@ def _adam_lanes(setup: loop.Setup, params0, mesh, bar, out_of_time):
                     active[i] = False
         bar.set_postfix(best=f"{min(b[0] for b in best):.3e}", active=int(active.sum()))
         bar.update(1)
-    return losses, best, [take(params, i) for i in range(K)], failure, compile_s, rounds
+    return losses, best, [take(params, i) for i in range(K)], failure, compile_s, rounds, vg.status
 
 
 def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | None = None,
@@ -217,7 +231,7 @@ def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | N
         return False
 
     run_lanes = _lbfgs_lanes if config.optimizer == "lbfgs" else _adam_lanes
-    losses, best, last, failure, compile_s, rounds = run_lanes(setup, params0, mesh, bar, out_of_time)
+    losses, best, last, failure, compile_s, rounds, trace_cache = run_lanes(setup, params0, mesh, bar, out_of_time)
     bar.close()
 
     # each lane's best and last parameters, re-scored with C MuJoCo; the best lane is the run's result
@@ -242,6 +256,7 @@ def train_multistart(config: loop.TrainConfig, n_starts: int, n_devices: int | N
     extra = {
         "starts": K, "devices": mesh.size, "device_kind": str(mesh.devices.flat[0].device_kind),
         "best_start": best_i, "batched_evaluations": rounds, "stopped_at_time_budget": bool(stopped),
+        "trace_cache": trace_cache,  # the batched value and gradient: "loaded" (a stored trace), "exported", "jit"
         "time_budget_s": time_budget_s,
         "per_start_final_loss": [s["final_loss"] for s in per_start],
         "per_start_fingertip_rmse_m": rmse.tolist(),

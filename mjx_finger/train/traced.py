@@ -80,17 +80,28 @@ def strong_dtypes(tree):
     return jax.tree_util.tree_map(lambda x: jnp.array(x, dtype=jnp.asarray(x).dtype), tree)
 
 
-def _spec(x) -> jax.ShapeDtypeStruct:
-    return jax.ShapeDtypeStruct(np.shape(x), jnp.asarray(x).dtype)
+def _spec(x, sharded: bool = False) -> jax.ShapeDtypeStruct:
+    sharding = x.sharding if sharded and isinstance(x, jax.Array) else None
+    return jax.ShapeDtypeStruct(np.shape(x), jnp.asarray(x).dtype, sharding=sharding)
+
+
+def is_sharded(args) -> bool:
+    """Whether any array of ``args`` lies on more than one device (a batch split over a
+    mesh, ``mjx_finger.parallel.shard``): the trace is then stored with those shardings and
+    serves only inputs split the same way over as many devices."""
+    return any(isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 for x in jax.tree_util.tree_leaves(args))
 
 
 def cache_key(name: str, description: dict, args) -> str:
     """The hex digest naming the artefact of ``name`` traced for ``args``."""
     leaves, treedef = jax.tree_util.tree_flatten(args)
     shapes = [(tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves]
-    blob = json.dumps({"name": name, "description": description, "env": environment(), "source": source_digest(),
-                       "args": shapes, "tree": str(treedef)}, sort_keys=True, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()[:32]
+    blob = {"name": name, "description": description, "env": environment(), "source": source_digest(),
+            "args": shapes, "tree": str(treedef)}
+    if is_sharded(args):  # the devices and how each argument is split over them
+        blob["shardings"] = [[len(x.sharding.device_set), str(getattr(x.sharding, "spec", x.sharding))]
+                             if isinstance(x, jax.Array) else None for x in leaves]
+    return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
 def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None):
@@ -99,7 +110,9 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
     Args:
       fn: a pure function of the pytree ``args`` (positional) returning a pytree.
       args: example arguments (their shapes, dtypes and tree structure are fixed;
-        calls with other structures raise ``ValueError``).
+        calls with other structures raise ``ValueError``).  If any lies on several
+        devices (:func:`is_sharded`), the trace is stored with the arguments' shardings
+        and later calls must split their inputs the same way.
       name: a file-name prefix (``update``).
       description: JSON-able description of everything else ``fn`` depends on
         (configuration, input-file digests); it goes into the key.
@@ -114,7 +127,8 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         jitted = jax.jit(fn)
         return (lambda *a: jitted(*_committed(strong_dtypes(a)))), "jit"
     leaves, in_tree = jax.tree_util.tree_flatten(args)
-    specs = [_spec(x) for x in leaves]
+    sharded = is_sharded(args)
+    specs = [_spec(x, sharded) for x in leaves]
     path = pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
     out_tree = None
 
@@ -146,7 +160,9 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         if tree != in_tree:
             raise ValueError(f"{name}: called with argument structure {tree}, traced for {in_tree}")
         # strong dtypes: a weak-typed input (an optimiser's init) must not retrace the wrapper
-        xs = _committed([jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)])
+        xs = [jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)]
+        if not sharded:  # one device: everything on it (a split batch keeps its shardings)
+            xs = _committed(xs)
         return jax.tree_util.tree_unflatten(out_tree, call_flat(*xs))
 
     return call, status
