@@ -82,9 +82,8 @@ def make_batched_update(setups, vmap: bool = True, devices: int | None = None):
     ``vmap=True``: one ``jax.vmap``-ed step over the batch (every lane waits for the
     slowest line search).  ``vmap=False``: one jitted single-variant step, compiled once
     and called lane by lane (the model's differing fields are arguments, so it does not
-    recompile); lanes not ``active`` are skipped.  ``devices`` > 1: the vmapped step is a
-    plain ``jax.jit`` (no stored trace: an exported trace is for one device), run on inputs
-    sharded over the devices.
+    recompile); lanes not ``active`` are skipped.  ``devices`` > 1: the vmapped step runs on
+    inputs sharded over the devices (its stored trace holds their shardings).
     """
     import jax
     import jax.numpy as jnp
@@ -109,11 +108,11 @@ def make_batched_update(setups, vmap: bool = True, devices: int | None = None):
     optimizer = s0.optimizer
 
     def stored(fn, kind):
-        """jit, with the trace stored in the compilation cache folder (train/traced.py)."""
-        if devices is not None and devices > 1:
-            return jax.jit(fn)
+        """jit, with the trace stored in the compilation cache folder (train/traced.py; a
+        batch split over devices is stored with its shardings)."""
         return LazyCachedJit(fn, name=f"study-{kind}-{s0.config.task}", cache_dir=s0.config.cache_dir,
-                             description={"base": trace_description(s0.config), "varying": varying_idx})
+                             description={"base": trace_description(s0.config), "varying": varying_idx,
+                                          "devices": devices or 1})
 
     # Every lane uses the config's gradient rule (default "jacobian", also the faster one in
     # batches: bench 8.05 vs 6.21 trajectories/s at N = 16); batched lanes keep each

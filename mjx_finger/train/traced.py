@@ -92,6 +92,17 @@ def is_sharded(args) -> bool:
     return any(isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 for x in jax.tree_util.tree_leaves(args))
 
 
+def _replicated_beside_sharded(leaves):
+    """``leaves`` with every array that is not split over the mesh of the sharded ones
+    (a weight vector, a scalar) replicated over that mesh: one jitted call needs all its
+    inputs on the same devices."""
+    mesh = next(x.sharding.mesh for x in leaves
+                if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 and hasattr(x.sharding, "mesh"))
+    replicated = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
+    return [x if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 else jax.device_put(x, replicated)
+            for x in leaves]
+
+
 def cache_key(name: str, description: dict, args) -> str:
     """The hex digest naming the artefact of ``name`` traced for ``args``."""
     leaves, treedef = jax.tree_util.tree_flatten(args)
@@ -128,6 +139,8 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         return (lambda *a: jitted(*_committed(strong_dtypes(a)))), "jit"
     leaves, in_tree = jax.tree_util.tree_flatten(args)
     sharded = is_sharded(args)
+    if sharded:
+        leaves = _replicated_beside_sharded(leaves)
     specs = [_spec(x, sharded) for x in leaves]
     path = pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
     out_tree = None
@@ -161,8 +174,8 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
             raise ValueError(f"{name}: called with argument structure {tree}, traced for {in_tree}")
         # strong dtypes: a weak-typed input (an optimiser's init) must not retrace the wrapper
         xs = [jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)]
-        if not sharded:  # one device: everything on it (a split batch keeps its shardings)
-            xs = _committed(xs)
+        # one device: everything on it; a split batch keeps its shardings, the rest replicated
+        xs = _replicated_beside_sharded(xs) if sharded else _committed(xs)
         return jax.tree_util.tree_unflatten(out_tree, call_flat(*xs))
 
     return call, status
