@@ -91,3 +91,45 @@ def test_weak_typed_optimiser_state_does_not_retrace(tmp_path, cache):
     call(p, s)
     call(*call(p, s))
     assert len(traces) == n
+
+
+SHARDED = r"""
+import json, sys
+import jax, jax.numpy as jnp, numpy as np
+import mjx_finger
+from mjx_finger.parallel import device_mesh, shard
+from mjx_finger.train.traced import cache_key, cached_jit
+
+def step(x, w):  # a lane-batched computation and a replicated weight
+    return jnp.sum(jnp.sin(x) * w, axis=1), x * 2.0
+
+mesh = device_mesh(2)
+x = shard(jnp.arange(24.0).reshape(4, 6), mesh)[0]
+w = jax.device_put(np.linspace(0.0, 1.0, 6), jax.devices()[0])  # on one device: replicated over the mesh
+first, s1 = cached_jit(step, (x, w), name="toy", description={}, cache_dir=sys.argv[1])
+again, s2 = cached_jit(step, (x, w), name="toy", description={}, cache_dir=sys.argv[1])
+a, b, c = first(x, w), again(x, w), jax.jit(step)(x, np.asarray(w))  # (plain jit refuses the mixed placement)
+one_device = cache_key("toy", {}, (jnp.zeros((4, 6)), jnp.zeros(6)))
+print(json.dumps({"status": [s1, s2], "same": bool(np.array_equal(a[0], b[0]) and np.array_equal(a[0], c[0])
+                                                    and np.array_equal(a[1], c[1])),
+                  "devices": len(b[1].sharding.device_set), "keys_differ": cache_key("toy", {}, (x, w)) != one_device}))
+"""
+
+
+def test_a_trace_split_over_two_devices_is_stored_with_its_shardings(tmp_path):
+    """Inputs split over a two-device mesh (a subprocess: XLA's host-device flag must be set
+    before JAX starts): the trace is exported once, loaded the second time, computes what
+    ``jax.jit`` does, keeps the split, and has its own key (not the one-device trace's)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from conftest import REPO, with_xla_flag
+
+    env = dict(os.environ, XLA_FLAGS=with_xla_flag("--xla_force_host_platform_device_count=2"), JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", SHARDED, str(tmp_path)], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out == {"status": ["exported", "loaded"], "same": True, "devices": 2, "keys_differ": True}
