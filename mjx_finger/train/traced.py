@@ -96,8 +96,10 @@ def _replicated_beside_sharded(leaves):
     """``leaves`` with every array that is not split over the mesh of the sharded ones
     (a weight vector, a scalar) replicated over that mesh: one jitted call needs all its
     inputs on the same devices."""
-    mesh = next(x.sharding.mesh for x in leaves
-                if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 and hasattr(x.sharding, "mesh"))
+    mesh = next((x.sharding.mesh for x in leaves
+                 if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 and hasattr(x.sharding, "mesh")), None)
+    if mesh is None:  # split some other way than over a named mesh: left to jit as they are
+        return list(leaves)
     replicated = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
     return [x if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 else jax.device_put(x, replicated)
             for x in leaves]
