@@ -35,7 +35,6 @@ def policy_model():
     return load_model(fixed_tendons=True)
 
 
-
 def window_batch(moves: Movements, idx, start, window_steps: int, lookahead: int):
     """Arrays of a batch of windows: start states ``q0, qd0 [B, 3]``, the reference
     ``[B, W + lookahead, 2]`` (clamped to each movement's end), the recorded joint states and

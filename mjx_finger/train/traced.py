@@ -92,15 +92,20 @@ def is_sharded(args) -> bool:
     return any(isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 for x in jax.tree_util.tree_leaves(args))
 
 
-def _replicated_beside_sharded(leaves):
-    """``leaves`` with every array that is not split over the mesh of the sharded ones
-    (a weight vector, a scalar) replicated over that mesh: one jitted call needs all its
-    inputs on the same devices."""
+def _replication_beside(leaves):
+    """The sharding that replicates an array over the mesh of the split ``leaves`` (None if
+    none is split over a named mesh): the inputs not split over it (a weight vector, a
+    scalar) go there, since one jitted call needs all its inputs on the same devices."""
     mesh = next((x.sharding.mesh for x in leaves
                  if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 and hasattr(x.sharding, "mesh")), None)
-    if mesh is None:  # split some other way than over a named mesh: left to jit as they are
+    return None if mesh is None else jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
+
+
+def _place_beside(leaves, replicated):
+    """``leaves`` with each one not split over several devices put on ``replicated`` (left
+    as they are if it is None)."""
+    if replicated is None:
         return list(leaves)
-    replicated = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
     return [x if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 else jax.device_put(x, replicated)
             for x in leaves]
 
@@ -141,8 +146,9 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         return (lambda *a: jitted(*_committed(strong_dtypes(a)))), "jit"
     leaves, in_tree = jax.tree_util.tree_flatten(args)
     sharded = is_sharded(args)
+    replicated = _replication_beside(leaves) if sharded else None  # found once, used by every call
     if sharded:
-        leaves = _replicated_beside_sharded(leaves)
+        leaves = _place_beside(leaves, replicated)
     specs = [_spec(x, sharded) for x in leaves]
     path = pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
     out_tree = None
@@ -177,7 +183,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         # strong dtypes: a weak-typed input (an optimiser's init) must not retrace the wrapper
         xs = [jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)]
         # one device: everything on it; a split batch keeps its shardings, the rest replicated
-        xs = _replicated_beside_sharded(xs) if sharded else _committed(xs)
+        xs = _place_beside(xs, replicated) if sharded else _committed(xs)
         return jax.tree_util.tree_unflatten(out_tree, call_flat(*xs))
 
     return call, status
