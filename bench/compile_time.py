@@ -63,17 +63,19 @@ _orig = L.make_update
 def _make_update(setup):
     update = _orig(setup)
     calls = []
-    def wrapped(*args):
-        if not calls:
-            print("FIRST_STEP_START %.6f" % (time.time() - T0), flush=True)
-        out = update(*args)
-        if not calls:
-            jax.block_until_ready(out)
-            print("FIRST_STEP_DONE %.6f" % (time.time() - T0), flush=True)
-        calls.append(1)
-        wrapped.status = update.status
-        return out
-    return wrapped
+    class Timed:  # the update, its first call timed (status, prefetch ... passed through)
+        def __getattr__(self, name):
+            return getattr(update, name)
+        def __call__(self, *args):
+            if not calls:
+                print("FIRST_STEP_START %.6f" % (time.time() - T0), flush=True)
+            out = update(*args)
+            if not calls:
+                jax.block_until_ready(out)
+                print("FIRST_STEP_DONE %.6f" % (time.time() - T0), flush=True)
+            calls.append(1)
+            return out
+    return Timed()
 L.make_update = _make_update
 from mjx_finger.train.__main__ import main
 sys.exit(main(sys.argv[1:]))

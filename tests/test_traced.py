@@ -133,3 +133,50 @@ def test_a_trace_split_over_two_devices_is_stored_with_its_shardings(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out == {"status": ["exported", "loaded"], "same": True, "devices": 2, "keys_differ": True}
+
+
+def test_a_prefetched_program_serves_the_first_call(tmp_path):
+    """``LazyCachedJit.prefetch`` gets the program in a thread from example arguments (other
+    values, the same shapes); the first call then runs it: the same numbers as ``jax.jit``,
+    one trace, and a later process-like second object loads the stored trace."""
+    from mjx_finger.train.traced import LazyCachedJit
+
+    step, args = _problem()
+    traces = []
+
+    def counted(*a):
+        traces.append(1)
+        return step(*a)
+
+    example = jax.tree_util.tree_map(jnp.zeros_like, args)  # the shapes, not the values
+    first = LazyCachedJit(counted, name="toy", description={}, cache_dir=str(tmp_path))
+    first.prefetch(*example)
+    out = first(*args)
+    assert first.status == "exported" and len(traces) == 1
+    for u, v in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(jax.jit(step)(*args))):
+        np.testing.assert_array_equal(u, v)
+    first(*out[:2], args[2])  # the next step reuses the executable
+    assert len(traces) == 1
+    again = LazyCachedJit(counted, name="toy", description={}, cache_dir=str(tmp_path))
+    again.prefetch(*example)
+    np.testing.assert_array_equal(again(*args)[2], out[2])
+    assert again.status == "loaded" and len(traces) == 1
+
+
+def test_a_prefetch_for_other_shapes_is_not_used_and_its_error_is_raised(tmp_path):
+    from mjx_finger.train.traced import LazyCachedJit
+
+    step, args = _problem()
+    params, state, x = args
+    other = LazyCachedJit(step, name="toy", description={}, cache_dir=str(tmp_path))
+    other.prefetch(params, state, jnp.ones(3, dtype=jnp.float32))  # another dtype: another program
+    np.testing.assert_array_equal(other(*args)[2], jax.jit(step)(*args)[2])
+    assert len(list((tmp_path / "exported").glob("toy-*.jaxexp"))) == 2  # both traced, the call's used
+
+    def broken(p, s, v):
+        raise RuntimeError("bad step")
+
+    failing = LazyCachedJit(broken, name="bad", description={}, cache_dir=str(tmp_path))
+    failing.prefetch(*args)
+    with pytest.raises(RuntimeError, match="bad step"):
+        failing(*args)

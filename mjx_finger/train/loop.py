@@ -314,6 +314,12 @@ class HostLBFGSUpdate:
     def status(self):
         return self._value_and_grad.status
 
+    def prefetch(self, params, opt_state, weight):
+        """Start getting the compiled value and gradient for arguments shaped like these
+        (:meth:`train.traced.LazyCachedJit.prefetch`)."""
+        del opt_state  # the line search runs on the host: only the gradient is compiled
+        self._value_and_grad.prefetch(params, weight)
+
     def __call__(self, params, opt_state, weight):
         vg = lambda p: self._value_and_grad(p, weight)  # noqa: E731
         return self.lbfgs.step(vg, params, opt_state)
@@ -486,9 +492,16 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     out = pathlib.Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     config = setup.config  # the task's defaults filled in
+    stage_of, stage_weight = curriculum(config, setup.task.target.time_s)
+    update = make_update(setup)
+    template = _strong(setup.controller.init(jax.random.PRNGKey(config.seed)))  # the params' structure
+    # the step's program is loaded (or traced and compiled) in the background while the
+    # start below is computed: a warm start's executable read overlaps the inverse dynamics
+    # (an update without ``prefetch``, e.g. a test's stand-in, is traced at its first call)
+    if hasattr(update, "prefetch"):
+        update.prefetch(template, init_opt_state(setup, template), stage_weight(0))
 
     if resume:
-        template = setup.controller.init(jax.random.PRNGKey(config.seed))  # the params' structure
         state = load_checkpoint(out, templates={"opt_state": init_opt_state(setup, template)})
         if not _same_run(state["config"], dataclasses.asdict(config)):
             raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
@@ -502,9 +515,6 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         opt_state = init_opt_state(setup, params)
         start, losses, wall_before = 0, [], 0.0
         best = (math.inf, params)
-
-    stage_of, stage_weight = curriculum(config, setup.task.target.time_s)
-    update = make_update(setup)
 
     def checkpoint(step):
         save_checkpoint(out, {"config": dataclasses.asdict(config), "step": step, "params": params,

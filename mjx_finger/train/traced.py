@@ -23,6 +23,7 @@ import importlib.metadata
 import json
 import pathlib
 import pickle
+import threading
 import warnings
 
 import jax
@@ -175,6 +176,16 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
             tmp.write_bytes(exported.serialize())
     call_flat = jax.jit(exported.call)
     dtypes = [s.dtype for s in specs]
+    shapes = [tuple(s.shape) for s in specs]
+    compiled = None  # the executable for ``specs``, once ``call.compile()`` has fetched it
+
+    def compile_now():
+        """Fetch the executable for the example arguments' shapes now (XLA compiles it, or
+        reads it from the compilation cache), so that the first call only runs it.  For
+        arguments on one device; with a split batch the first call compiles, as before."""
+        nonlocal compiled
+        if not sharded:
+            compiled = call_flat.lower(*specs).compile()
 
     def call(*a):
         xs, tree = jax.tree_util.tree_flatten(a)
@@ -184,8 +195,10 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         xs = [jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)]
         # one device: everything on it; a split batch keeps its shardings, the rest replicated
         xs = _place_beside(xs, replicated) if sharded else _committed(xs)
-        return jax.tree_util.tree_unflatten(out_tree, call_flat(*xs))
+        run = compiled if compiled is not None and [np.shape(x) for x in xs] == shapes else call_flat
+        return jax.tree_util.tree_unflatten(out_tree, run(*xs))
 
+    call.compile = compile_now
     return call, status
 
 
@@ -198,8 +211,16 @@ def _load_out_tree(path: pathlib.Path):
     return pickle.loads(path.with_suffix(".tree").read_bytes())
 
 
+def signature(args) -> tuple:
+    """The tree structure, shapes and dtypes of ``args``: what a trace and its executable
+    are specific to."""
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    return str(tree), tuple((tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves)
+
+
 class LazyCachedJit:
-    """:func:`cached_jit` whose example arguments are those of the first call.
+    """:func:`cached_jit` whose example arguments are those of the first call, or of
+    :meth:`prefetch`.
 
     ``status`` is ``None`` until the first call, then as :func:`cached_jit`'s.
     """
@@ -207,9 +228,46 @@ class LazyCachedJit:
     def __init__(self, fn, *, name: str, description: dict, cache_dir: str | None):
         self._fn, self._name, self._description, self._cache_dir = fn, name, description, cache_dir
         self._call, self.status = None, None
+        self._prefetch = None  # (signature, thread, result dict) while a prefetch is pending
+
+    def _build(self, args):
+        return cached_jit(self._fn, args, name=self._name, description=self._description, cache_dir=self._cache_dir)
+
+    def prefetch(self, *example_args) -> None:
+        """Start getting the program for arguments shaped like ``example_args`` (their
+        values do not matter) in a background thread: load or trace the stored trace and
+        fetch its executable, which XLA compiles or reads back from the compilation cache
+        (a warm start's largest piece, ~1-1.5 s on the 2-core CPU, spent in C++ with
+        Python free).  The caller goes on preparing the real arguments meanwhile; the
+        first call waits for the thread if its arguments have the same :func:`signature`
+        and starts afresh otherwise.  An error in the thread is raised by that call.  Only
+        for arguments on one device, with a cache folder; otherwise it does nothing."""
+        if self._call is not None or self._prefetch is not None or not self._cache_dir or is_sharded(example_args):
+            return
+        result = {}
+
+        def work():
+            try:
+                call, status = self._build(example_args)
+                call.compile()
+                result["built"] = (call, status)
+            except BaseException as err:  # noqa: BLE001 - raised again by the first call
+                result["error"] = err
+
+        thread = threading.Thread(target=work, name=f"prefetch-{self._name}", daemon=True)
+        thread.start()
+        self._prefetch = (signature(example_args), thread, result)
 
     def __call__(self, *args):
         if self._call is None:
-            self._call, self.status = cached_jit(self._fn, args, name=self._name, description=self._description,
-                                                 cache_dir=self._cache_dir)
+            if self._prefetch is not None:
+                sig, thread, result = self._prefetch
+                self._prefetch = None
+                thread.join()  # also when unused: two traces of one function at once only slow each other
+                if sig == signature(args):
+                    if "error" in result:
+                        raise result["error"]
+                    self._call, self.status = result["built"]
+            if self._call is None:
+                self._call, self.status = self._build(args)
         return self._call(*args)
