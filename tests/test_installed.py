@@ -71,7 +71,7 @@ def test_installed_package_loads_and_rolls_out_from_another_folder(installed):
     assert not any(n in out.stdout + out.stderr for n in NOISE), out.stdout + out.stderr
 
 
-@pytest.mark.xdist_group("small_custom_training")  # shares its trace and compilation with tests/test_train.py
+@pytest.mark.xdist_group("tests/test_train.py")  # test_train's program (its XLA compile; the installed source traces anew)
 def test_installed_command_trains_one_step_and_writes_a_video(installed, tmp_path):
     python, bin_dir, elsewhere, _ = installed
     reference = elsewhere / "flex.csv"  # tests/test_train.py's small reference (the same content)
