@@ -270,5 +270,8 @@ def test_fine_tune_keeps_the_best_and_backs_off_a_step_that_overshoots(small_pol
     assert c_rmse(wild) <= zero_shot * (1 + 1e-9) and len(wild_history) == 5
     # the overshoot is undone: the next evaluation is at the start again (plain Adam would go on from there)
     assert wild_history[1] > wild_history[0] and wild_history[2] == pytest.approx(wild_history[0], rel=1e-12)
+    from mjx_finger.train.track import _fine_tune_program
+
+    assert _fine_tune_program(policy)[1]._cache_size() == 1  # both calls ran one compiled step
     with pytest.raises(ValueError, match="learning rate"):
         fine_tune(fixed_model, policy, params, ref, qpos0, steps=1, lr=0.0, progress=False)

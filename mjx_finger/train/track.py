@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import pathlib
 import sys
 import time
@@ -99,6 +100,35 @@ FINE_TUNE_GROWTH = 1.25
 """Learning-rate factor after each step that improves on the best (0.5 after one that does not)."""
 
 
+@functools.lru_cache(maxsize=8)
+def _fine_tune_program(policy):
+    """``(optimizer, update)`` shared by every :func:`fine_tune` of ``policy`` (a frozen
+    dataclass, so hashable): ``update(params, opt_state, mx, reference, qpos0, push_qfrc) ->
+    (params, opt_state, loss)`` is one ``jax.jit``, so a second movement, or a second call on
+    the same one, reuses its trace (each call built its own and traced it again: ~8 s on the
+    2-core CPU).  The learning rate lives in the optimiser state (``inject_hyperparams``)."""
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    from mjx_finger.closed_loop import rollout_policy
+
+    def loss(p, mx, ref, qpos0, push_qfrc):
+        tr = rollout_policy(mx, policy, p, ref, qpos0=qpos0, push_qfrc=push_qfrc, gradient="jacobian")
+        return jnp.mean(jnp.sum((tr.tip_xz_m - ref) ** 2, axis=-1)) / 1e-4
+
+    opt = optax.chain(optax.clip_by_global_norm(1.0),
+                      optax.inject_hyperparams(optax.adam)(learning_rate=FINE_TUNE_LR))
+
+    @jax.jit
+    def update(p, s, mx, ref, qpos0, push_qfrc):
+        value, g = jax.value_and_grad(loss)(p, mx, ref, qpos0, push_qfrc)
+        upd, s = opt.update(g, s, p)
+        return optax.apply_updates(p, upd), s, value
+
+    return opt, update
+
+
 def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = FINE_TUNE_LR, progress: bool = True,
               push_qfrc=None):
     """``(params, rmse_per_step_m)``: ``steps`` Adam steps on this movement's closed-loop
@@ -107,41 +137,34 @@ def fine_tune(m, policy, params, reference_xz_m, qpos0, steps: int, lr: float = 
     after each improving step, and a step whose loss is not below the best so far is undone
     (back to the best parameters) with the rate halved: plain Adam either creeps (3e-4: the
     circle 4.54 mm after 20 steps) or overshoots (5e-3 jumped to 34 mm at step 9); this
-    rule takes the circle to 2.18 mm (docs/policy.md)."""
+    rule takes the circle to 2.18 mm (docs/policy.md).  The compiled step is shared by the
+    calls of one policy (:func:`_fine_tune_program`)."""
     import jax
     import jax.numpy as jnp
-    import optax
     from tqdm import tqdm
 
-    from mjx_finger.closed_loop import rollout_policy
     from mjx_finger.sim import to_mjx
     from mjx_finger.train.traced import strong_dtypes
 
     if lr <= 0:
         raise ValueError(f"the fine-tuning learning rate must be > 0, got {lr}")
-    mx = to_mjx(m)
-    ref = jnp.asarray(reference_xz_m)
-
-    def loss(p):
-        tr = rollout_policy(mx, policy, p, ref, qpos0=qpos0, push_qfrc=push_qfrc, gradient="jacobian")
-        return jnp.mean(jnp.sum((tr.tip_xz_m - ref) ** 2, axis=-1)) / 1e-4
-
-    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.inject_hyperparams(optax.adam)(learning_rate=lr))
+    opt, step = _fine_tune_program(policy)
     device = jax.devices()[0]
+    mx = to_mjx(m)
+    ref = jax.device_put(jnp.asarray(reference_xz_m), device)
+    qpos0 = None if qpos0 is None else jax.device_put(jnp.asarray(qpos0, dtype=ref.dtype), device)
+    push_qfrc = None if push_qfrc is None else jax.device_put(jnp.asarray(push_qfrc, dtype=ref.dtype), device)
     params = jax.device_put(strong_dtypes(jax.tree_util.tree_map(jnp.asarray, params)), device)
-    state = jax.device_put(strong_dtypes(opt.init(params)), device)
 
-    @jax.jit
     def update(p, s):
-        value, g = jax.value_and_grad(loss)(p)
-        upd, s = opt.update(g, s, p)
-        return optax.apply_updates(p, upd), s, value
+        return step(p, s, mx, ref, qpos0, push_qfrc)
 
     def with_lr(s, rate):
         clip, adam = s
         rate = jax.device_put(jnp.asarray(rate, dtype=adam.hyperparams["learning_rate"].dtype), device)
         return clip, adam._replace(hyperparams={**adam.hyperparams, "learning_rate": rate})
 
+    state = with_lr(jax.device_put(strong_dtypes(opt.init(params)), device), lr)
     best, history, rate, from_best = (np.inf, params), [], lr, False
     bar = tqdm(total=steps, disable=not progress, desc="track/fine-tune", unit="it")
     for _ in range(steps):
