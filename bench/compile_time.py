@@ -103,10 +103,15 @@ def gradient_start(cache: str) -> dict:
 def train_start(cache: str, run_dir: str) -> dict:
     out, wall = _run(TRAIN_CHILD, ["grasp", "--steps", "1", "--no-video", "--quiet", "--out", run_dir,
                                    "--cache-dir", cache])
-    line = next(ln for ln in out.splitlines() if ln.startswith("FIRST_STEP_DONE"))
-    start = next(ln for ln in out.splitlines() if ln.startswith("FIRST_STEP_START"))
-    return {"to_first_step_s": float(line.split()[1]), "to_first_step_start_s": float(start.split()[1]),
-            "process_wall_s": wall}
+    return dict(first_step_times(out), process_wall_s=wall)
+
+
+def first_step_times(stdout: str) -> dict:
+    """``to_first_step_start_s`` and ``to_first_step_s`` from :data:`TRAIN_CHILD`'s output."""
+    lines = stdout.splitlines()
+    start = next(ln for ln in lines if ln.startswith("FIRST_STEP_START"))
+    done = next(ln for ln in lines if ln.startswith("FIRST_STEP_DONE"))
+    return {"to_first_step_s": float(done.split()[1]), "to_first_step_start_s": float(start.split()[1])}
 
 
 def main(argv=None):

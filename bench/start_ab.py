@@ -27,7 +27,7 @@ import tempfile
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from compile_time import TRAIN_CHILD  # noqa: E402
+from compile_time import TRAIN_CHILD, first_step_times  # noqa: E402
 
 WHO = "import ml_dtypes, sys, mjx_finger; print('WHO', ml_dtypes.__version__, mjx_finger.__file__, file=sys.stderr)\n"
 
@@ -42,11 +42,8 @@ def run_once(root: pathlib.Path, cache: pathlib.Path, out_dir: pathlib.Path, pyt
                        cwd=root, timeout=900)
     if p.returncode != 0:
         raise RuntimeError(f"run in {root} failed ({p.returncode}): {p.stderr[-2000:]}")
-    lines = p.stdout.splitlines()
     who = next(ln for ln in p.stderr.splitlines() if ln.startswith("WHO")).split()
-    return {"to_first_step_start_s": float(next(ln for ln in lines if ln.startswith("FIRST_STEP_START")).split()[1]),
-            "to_first_step_s": float(next(ln for ln in lines if ln.startswith("FIRST_STEP_DONE")).split()[1]),
-            "ml_dtypes": who[1], "package": who[2]}
+    return dict(first_step_times(p.stdout), ml_dtypes=who[1], package=who[2])
 
 
 def main(argv=None) -> int:

@@ -108,14 +108,15 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     stage_of, stage_weight = curriculum(config, setup.task.target.time_s)
     update = make_update(setup)
     template = _strong(setup.controller.init(jax.random.PRNGKey(config.seed)))  # the params' structure
+    opt_template = init_opt_state(setup, template)
     # the step's program is loaded (or traced and compiled) in the background while the
     # start below is computed: a warm start's executable read overlaps the inverse dynamics
     # (an update without ``prefetch``, e.g. a test's stand-in, is traced at its first call)
     if hasattr(update, "prefetch"):
-        update.prefetch(template, init_opt_state(setup, template), stage_weight(0))
+        update.prefetch(template, opt_template, stage_weight(0))
 
     if resume:
-        state = load_checkpoint(out, templates={"opt_state": init_opt_state(setup, template)})
+        state = load_checkpoint(out, templates={"opt_state": opt_template})
         if not _same_run(state["config"], dataclasses.asdict(config)):
             raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
                                 "configuration (task, controller, loss, seed, lr ...); use another --out")

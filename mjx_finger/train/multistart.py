@@ -65,15 +65,11 @@ def lane_loss(setup: loop.Setup, lanes_per_device: int):
     return loss
 
 
-OPTIMISER_ONLY = ("optimizer", "steps", "linesearch", "linesearch_steps", "lr", "clip_norm", "curriculum_stages")
-"""Config fields the batched value and gradient does not depend on (the curriculum's weights
-are its argument): L-BFGS and Adam runs of one problem share its stored trace."""
-
-
 def _batch(setup: loop.Setup, K: int, mesh):
     """``(vg, place, B)``: the jitted batched ``value_and_grad(loss)(params[B], weight[B, T])``,
     the function that pads a lane-stacked tree to ``B`` lanes and shards it over ``mesh``
     (``parallel.shard``), and ``B``."""
+    from mjx_finger.train.step import without_optimiser
     from mjx_finger.train.traced import LazyCachedJit
 
     B = -(-K // mesh.size) * mesh.size  # lanes, padded to a multiple of the devices
@@ -81,8 +77,7 @@ def _batch(setup: loop.Setup, K: int, mesh):
     # cache (train/traced.py): L-BFGS and Adam share it, and a later run skips the trace
     vg = LazyCachedJit(jax.vmap(jax.value_and_grad(lane_loss(setup, B // mesh.size))),
                        name=f"multistart-{setup.config.task}", cache_dir=setup.config.cache_dir,
-                       description={"config": {k: v for k, v in loop.trace_description(setup.config).items()
-                                               if k not in OPTIMISER_ONLY},
+                       description={"config": without_optimiser(loop.trace_description(setup.config)),
                                     "what": "batched value_and_grad", "lanes": B, "devices": mesh.size})
     return vg, (lambda tree: shard(tree, mesh)[0]), B
 

@@ -45,9 +45,7 @@ class HostLBFGSUpdate:
         from mjx_finger.train.traced import LazyCachedJit
 
         self.lbfgs = host_lbfgs(setup.config)
-        description = dict(trace_description(setup.config), part="value_and_grad")
-        for k in ("optimizer", "linesearch", "linesearch_steps", "lr", "clip_norm", "curriculum_stages", "steps"):
-            description.pop(k, None)  # the loss and its gradient do not depend on the optimiser
+        description = dict(without_optimiser(trace_description(setup.config)), part="value_and_grad")
         self._value_and_grad = LazyCachedJit(jax.value_and_grad(setup.loss_fn), name=f"grad-{setup.config.task}",
                                              description=description, cache_dir=setup.config.cache_dir)
 
@@ -88,6 +86,17 @@ def trace_description(config: TrainConfig) -> dict:
     if config.reference:  # the file's content, not where it lies
         desc["reference"] = hashlib.sha256(pathlib.Path(config.reference).read_bytes()).hexdigest()
     return json.loads(json.dumps(desc, default=str))
+
+
+OPTIMISER_ONLY = ("optimizer", "steps", "linesearch", "linesearch_steps", "lr", "clip_norm", "curriculum_stages")
+"""Config fields a run's value and gradient does not depend on (the curriculum's weights are
+its argument): L-BFGS and Adam runs of one problem share its stored trace."""
+
+
+def without_optimiser(description: dict) -> dict:
+    """:func:`trace_description` less :data:`OPTIMISER_ONLY`: what the key of a stored value
+    and gradient holds (the single run's and the multi-start's)."""
+    return {k: v for k, v in description.items() if k not in OPTIMISER_ONLY}
 
 
 def make_update(setup: Setup):

@@ -86,19 +86,23 @@ def _spec(x, sharded: bool = False) -> jax.ShapeDtypeStruct:
     return jax.ShapeDtypeStruct(np.shape(x), jnp.asarray(x).dtype, sharding=sharding)
 
 
+def _split(x) -> bool:
+    """Whether ``x`` is an array that lies on more than one device."""
+    return isinstance(x, jax.Array) and len(x.sharding.device_set) > 1
+
+
 def is_sharded(args) -> bool:
     """Whether any array of ``args`` lies on more than one device (a batch split over a
     mesh, ``mjx_finger.parallel.shard``): the trace is then stored with those shardings and
     serves only inputs split the same way over as many devices."""
-    return any(isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 for x in jax.tree_util.tree_leaves(args))
+    return any(_split(x) for x in jax.tree_util.tree_leaves(args))
 
 
 def _replication_beside(leaves):
     """The sharding that replicates an array over the mesh of the split ``leaves`` (None if
     none is split over a named mesh): the inputs not split over it (a weight vector, a
     scalar) go there, since one jitted call needs all its inputs on the same devices."""
-    mesh = next((x.sharding.mesh for x in leaves
-                 if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 and hasattr(x.sharding, "mesh")), None)
+    mesh = next((x.sharding.mesh for x in leaves if _split(x) and hasattr(x.sharding, "mesh")), None)
     return None if mesh is None else jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
 
 
@@ -107,19 +111,24 @@ def _place_beside(leaves, replicated):
     as they are if it is None)."""
     if replicated is None:
         return list(leaves)
-    return [x if isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 else jax.device_put(x, replicated)
-            for x in leaves]
+    return [x if _split(x) else jax.device_put(x, replicated) for x in leaves]
+
+
+def signature(args) -> tuple:
+    """The tree structure, shapes and dtypes of ``args``: what a trace and its executable
+    are specific to."""
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    return str(tree), tuple((tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves)
 
 
 def cache_key(name: str, description: dict, args) -> str:
     """The hex digest naming the artefact of ``name`` traced for ``args``."""
-    leaves, treedef = jax.tree_util.tree_flatten(args)
-    shapes = [(tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves]
+    tree, shapes = signature(args)
     blob = {"name": name, "description": description, "env": environment(), "source": source_digest(),
-            "args": shapes, "tree": str(treedef)}
+            "args": shapes, "tree": tree}
     if is_sharded(args):  # the devices and how each argument is split over them
         blob["shardings"] = [[len(x.sharding.device_set), str(getattr(x.sharding, "spec", x.sharding))]
-                             if isinstance(x, jax.Array) else None for x in leaves]
+                             if isinstance(x, jax.Array) else None for x in jax.tree_util.tree_leaves(args)]
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
@@ -176,7 +185,6 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
             tmp.write_bytes(exported.serialize())
     call_flat = jax.jit(exported.call)
     dtypes = [s.dtype for s in specs]
-    shapes = [tuple(s.shape) for s in specs]
     compiled = None  # the executable for ``specs``, once ``call.compile()`` has fetched it
 
     def compile_now():
@@ -195,7 +203,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         xs = [jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)]
         # one device: everything on it; a split batch keeps its shardings, the rest replicated
         xs = _place_beside(xs, replicated) if sharded else _committed(xs)
-        run = compiled if compiled is not None and [np.shape(x) for x in xs] == shapes else call_flat
+        run = call_flat if compiled is None else compiled  # (the trace fixes the shapes: both take the same)
         return jax.tree_util.tree_unflatten(out_tree, run(*xs))
 
     call.compile = compile_now
@@ -209,13 +217,6 @@ def _save_out_tree(path: pathlib.Path, out_tree) -> None:
 
 def _load_out_tree(path: pathlib.Path):
     return pickle.loads(path.with_suffix(".tree").read_bytes())
-
-
-def signature(args) -> tuple:
-    """The tree structure, shapes and dtypes of ``args``: what a trace and its executable
-    are specific to."""
-    leaves, tree = jax.tree_util.tree_flatten(args)
-    return str(tree), tuple((tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves)
 
 
 class LazyCachedJit:
