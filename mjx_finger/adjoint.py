@@ -59,11 +59,31 @@ def trace_once(step: Callable) -> Callable:
         if key not in recorded:
             closed, out_shape = jax.make_jaxpr(lambda *xs: step(*jax.tree_util.tree_unflatten(tree, xs)),
                                                return_shape=True)(*leaves)
-            recorded[key] = jex.core.jaxpr_as_fun(closed), jax.tree_util.tree_structure(out_shape)
+            recorded[key] = (jex.core.jaxpr_as_fun(without_dead_code(closed)),
+                             jax.tree_util.tree_structure(out_shape))
         run_jaxpr, out_tree = recorded[key]
         return jax.tree_util.tree_unflatten(out_tree, run_jaxpr(*leaves))
 
     return replay
+
+
+def without_dead_code(closed):
+    """``closed`` (a ``ClosedJaxpr``) without the equations none of its outputs depend on.
+
+    A traced MJX step records every field the step computes, and the carry and sample
+    read a few of them: about a third of the trainer's step (6697 -> 4390 top-level
+    equations, 13084 -> 8336 counting the nested ones) is dead, and every later
+    transformation (the forward-mode passes' ``jvp`` and ``vmap``) and the lowering would
+    walk it again.  JAX's own dead-code pass does it; its module is internal, so where
+    it is missing or has changed the jaxpr is returned as it is (slower to trace, the
+    same result: XLA drops dead code anyway)."""
+    try:
+        from jax._src.interpreters.partial_eval import dce_jaxpr
+
+        jaxpr, _ = dce_jaxpr(closed.jaxpr, True, instantiate=True)
+        return jex.core.ClosedJaxpr(jaxpr, closed.consts)
+    except (ImportError, AttributeError, TypeError):
+        return closed
 
 
 def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | None = None,

@@ -2,11 +2,12 @@
 with every way of grouping the forward-mode passes."""
 
 import jax
+import jax.extend as jex
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_finger.adjoint import scan_with_jacobian_vjp, trace_once
+from mjx_finger.adjoint import scan_with_jacobian_vjp, trace_once, without_dead_code
 
 
 def _step(args, carry, u, k):
@@ -71,6 +72,23 @@ def test_the_step_runs_its_python_once_per_signature():
         for a, b in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref_out)):
             np.testing.assert_array_equal(a, b)
     assert calls == [(2,), (3,)]
+
+
+def test_dead_code_is_dropped_from_the_recorded_step():
+    """The recorded step keeps only what its outputs need (an MJX step computes many fields
+    the carry never reads): fewer equations, the same inputs and the same values."""
+    def step(x, y):
+        _ = jnp.exp(jnp.sin(x) @ jnp.cos(y)) + jnp.log1p(y ** 2).mean()  # a field nobody reads
+        return x * 2.0, jnp.tanh(y).sum()
+
+    x, y = jnp.arange(3.0), jnp.ones(3)
+    closed = jax.make_jaxpr(step)(x, y)
+    pruned = without_dead_code(closed)
+    assert len(closed.jaxpr.eqns) == 12
+    assert [e.primitive.name for e in pruned.jaxpr.eqns] == ["mul", "tanh", "reduce_sum"]
+    assert len(pruned.jaxpr.invars) == len(closed.jaxpr.invars)
+    for a, b in zip(jex.core.jaxpr_as_fun(pruned)(x, y), step(x, y)):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_tangent_groups_must_cover_each_input_once():
