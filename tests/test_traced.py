@@ -180,3 +180,56 @@ def test_a_prefetch_for_other_shapes_is_not_used_and_its_error_is_raised(tmp_pat
     failing.prefetch(*args)
     with pytest.raises(RuntimeError, match="bad step"):
         failing(*args)
+
+
+def test_the_program_a_run_used_last_is_preloaded_before_the_run_knows_its_arguments(tmp_path):
+    """``remember`` notes which stored trace a run configuration used; the next run's
+    ``Preload`` fetches it from the note alone, and the prefetch of the same shapes takes its
+    executable (the same numbers, no trace).  A preload of another artefact is not used."""
+    from mjx_finger.train import traced
+
+    step, args = _problem()
+    traces = []
+
+    def counted(*a):
+        traces.append(1)
+        return step(*a)
+
+    first = traced.LazyCachedJit(counted, name="toy", description={}, cache_dir=str(tmp_path))
+    out = first(*args)
+    key = traced.run_key({"task": "toy"})
+    assert traced.remembered(str(tmp_path), key) is None  # nothing noted yet
+    traced.remember(str(tmp_path), key, first.path)
+    assert traced.remembered(str(tmp_path), key) == first.path
+    assert traced.remembered(str(tmp_path), traced.run_key({"task": "other"})) is None
+
+    early = traced.Preload(traced.remembered(str(tmp_path), key))
+    again = traced.LazyCachedJit(counted, name="toy", description={}, cache_dir=str(tmp_path))
+    again.prefetch(*args, preloaded=early)
+    for u, v in zip(jax.tree_util.tree_leaves(again(*args)), jax.tree_util.tree_leaves(out)):
+        np.testing.assert_array_equal(u, v)
+    assert again.status == "loaded" and again.preloaded and len(traces) == 1
+
+    params, state, x = args
+    other_shape = (params, state, jnp.ones(3, dtype=jnp.float32))  # another dtype: another program
+    other = traced.LazyCachedJit(counted, name="toy", description={}, cache_dir=str(tmp_path))
+    other.prefetch(*other_shape, preloaded=traced.Preload(first.path))
+    np.testing.assert_array_equal(other(*other_shape)[2], jax.jit(step)(*other_shape)[2])
+    assert other.status == "exported" and not other.preloaded
+
+
+def test_a_preload_of_a_broken_artefact_fails_quietly_and_the_run_goes_on(tmp_path):
+    from mjx_finger.train import traced
+
+    step, args = _problem()
+    first = traced.LazyCachedJit(step, name="toy", description={}, cache_dir=str(tmp_path))
+    first(*args)
+    first.path.write_bytes(b"truncated")
+    early = traced.Preload(first.path)
+    assert not early.wait() and early.error is not None
+    again = traced.LazyCachedJit(step, name="toy", description={}, cache_dir=str(tmp_path))
+    again.prefetch(*args, preloaded=early)
+    with pytest.warns(UserWarning, match="unreadable traced function"):
+        result = again(*args)
+    np.testing.assert_array_equal(result[2], jax.jit(step)(*args)[2])
+    assert not again.preloaded

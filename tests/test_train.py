@@ -205,6 +205,7 @@ def test_resume_continues_to_the_same_result(tmp_path, small_reference):
     assert resumed["fingertip_rmse_m"] == full["fingertip_rmse_m"]
     # the same configuration (L-BFGS: any step count): the stored trace of the first run is reused
     assert full["trace_cache"] in ("exported", "loaded") and resumed["trace_cache"] == "loaded"
+    assert resumed["program_preloaded"]  # fetched from the note the first run left, before the problem was built
     a = json.loads((tmp_path / "full" / "losses.json").read_text())
     b = json.loads((tmp_path / "half" / "losses.json").read_text())
     assert a == b  # bit-identical losses, same seed and command

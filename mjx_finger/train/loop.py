@@ -18,6 +18,7 @@ import numpy as np
 from mjx_finger.io_utils import DEFAULT_CACHE_DIR, atomic_path, enable_compilation_cache, write_json  # noqa: F401 (re-exported)
 from mjx_finger.losses import angle_rmse_rad, fingertip_rmse_m
 from mjx_finger.sim import rollout_c
+from mjx_finger.train import traced
 from mjx_finger.train.checkpoint import with_defaults
 from mjx_finger.train.problem import (  # noqa: F401 (re-exported)
     DEFAULT_LR, Setup, TrainConfig, TrainingError, _model, build, default_init)
@@ -100,6 +101,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     from tqdm import tqdm
 
     config.validate()  # before anything is written
+    early, run = _preload(config)
     setup = build(config)  # bad input (task, reference, surgery) fails here, before any global change
     enable_compilation_cache(config.cache_dir)
     out = pathlib.Path(config.out)
@@ -113,7 +115,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     # start below is computed: a warm start's executable read overlaps the inverse dynamics
     # (an update without ``prefetch``, e.g. a test's stand-in, is traced at its first call)
     if hasattr(update, "prefetch"):
-        update.prefetch(template, opt_template, stage_weight(0))
+        update.prefetch(template, opt_template, stage_weight(0), preloaded=early)
 
     if resume:
         state = load_checkpoint(out, templates={"opt_state": opt_template})
@@ -153,6 +155,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
             loss = float(loss)
             if compile_s is None:
                 compile_s = time.perf_counter() - t0
+                traced.remember(config.cache_dir, run, getattr(update, "path", None))
             if not (math.isfinite(loss) and math.isfinite(float(gnorm))):
                 checkpoint(step)
                 bar.close()
@@ -189,7 +192,26 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     write_json(out / "config.json", dataclasses.asdict(config))
     wall_s = wall_before + time.perf_counter() - t_start
     return finish(setup, best[1], losses, wall_s, compile_s or 0.0, out, init_rmse,
-                  extra={"trace_cache": getattr(update, "status", None)})
+                  extra={"trace_cache": getattr(update, "status", None),
+                         "program_preloaded": bool(getattr(update, "preloaded", False))})
+
+
+def _preload(config: TrainConfig):
+    """``(preload, run key)``: the step's program that the last run of this configuration used,
+    fetched in a background thread while the problem is built (:class:`train.traced.Preload`;
+    None if there was none), and the key it is noted under.  Only a configuration that ran
+    before (its input known good) changes the compilation cache setting this early."""
+    if not config.cache_dir:
+        return None, None
+    try:
+        run = traced.run_key(trace_description(config))
+    except OSError:  # an unreadable reference: build() says what is wrong
+        return None, None
+    path = traced.remembered(config.cache_dir, run)
+    if path is None:
+        return None, run
+    enable_compilation_cache(config.cache_dir)
+    return traced.Preload(path), run
 
 
 def score(setup: Setup, params):

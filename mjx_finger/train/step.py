@@ -53,11 +53,19 @@ class HostLBFGSUpdate:
     def status(self):
         return self._value_and_grad.status
 
-    def prefetch(self, params, opt_state, weight):
+    @property
+    def path(self):
+        return self._value_and_grad.path
+
+    @property
+    def preloaded(self):
+        return self._value_and_grad.preloaded
+
+    def prefetch(self, params, opt_state, weight, preloaded=None):
         """Start getting the compiled value and gradient for arguments shaped like these
         (:meth:`train.traced.LazyCachedJit.prefetch`)."""
         del opt_state  # the line search runs on the host: only the gradient is compiled
-        self._value_and_grad.prefetch(params, weight)
+        self._value_and_grad.prefetch(params, weight, preloaded=preloaded)
 
     def __call__(self, params, opt_state, weight):
         vg = lambda p: self._value_and_grad(p, weight)  # noqa: E731

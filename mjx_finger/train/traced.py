@@ -13,6 +13,13 @@ file), the source of ``mjx_finger``, ``train`` and ``models``, the versions of
 jax, jaxlib, mujoco, mujoco-mjx and optax, the backend and the float64 flag, and
 the arguments' shapes and dtypes.  Any change gives a new key, so a stale artefact
 is never used; a corrupt or unreadable one is rebuilt (with a warning).
+
+A run also notes which artefact its configuration used (:func:`remember`, a small JSON
+next to the artefacts); the next run of that configuration starts fetching it in a
+background thread (:class:`Preload`) before it has built its problem, so reading the
+executable back overlaps the model's and the start's construction.  The note is only a
+guess: the preloaded program is used only if it is the very artefact the run's own key
+names, and a failed preload leaves the run to load or trace as before.
 """
 
 from __future__ import annotations
@@ -132,7 +139,12 @@ def cache_key(name: str, description: dict, args) -> str:
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
-def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None):
+def artifact_path(cache_dir: str, name: str, description: dict, args) -> pathlib.Path:
+    """Where :func:`cached_jit` stores the trace of ``name`` for ``args``."""
+    return pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
+
+
+def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None, preloaded=None):
     """``jax.jit(fn)``, traced once per key and stored under ``cache_dir/exported``.
 
     Args:
@@ -145,6 +157,8 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
       description: JSON-able description of everything else ``fn`` depends on
         (configuration, input-file digests); it goes into the key.
       cache_dir: the compilation cache folder; ``""``/``None`` gives plain ``jax.jit``.
+      preloaded: a finished :class:`Preload`; used if it holds this very artifact (the
+        same key), otherwise ignored.
 
     Returns:
       ``(call, status)``: ``call(*args)`` runs the function; ``status`` is
@@ -160,7 +174,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
     if sharded:
         leaves = _place_beside(leaves, replicated)
     specs = [_spec(x, sharded) for x in leaves]
-    path = pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
+    path = artifact_path(cache_dir, name, description, args)
     out_tree = None
 
     def flat(*xs):
@@ -170,7 +184,10 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         return out_leaves
 
     exported, status = None, "loaded"
-    if path.exists():
+    compiled = None  # the executable for ``specs``, once ``call.compile()`` has fetched it
+    if preloaded is not None and preloaded.path == path and not sharded:
+        exported, out_tree, compiled = preloaded.exported, preloaded.out_tree, preloaded.compiled
+    elif path.exists():
         try:
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
             out_tree = _load_out_tree(path)
@@ -185,14 +202,13 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
             tmp.write_bytes(exported.serialize())
     call_flat = jax.jit(exported.call)
     dtypes = [s.dtype for s in specs]
-    compiled = None  # the executable for ``specs``, once ``call.compile()`` has fetched it
 
     def compile_now():
         """Fetch the executable for the example arguments' shapes now (XLA compiles it, or
         reads it from the compilation cache), so that the first call only runs it.  For
         arguments on one device; with a split batch the first call compiles, as before."""
         nonlocal compiled
-        if not sharded:
+        if not sharded and compiled is None:
             compiled = call_flat.lower(*specs).compile()
 
     def call(*a):
@@ -207,6 +223,8 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None)
         return jax.tree_util.tree_unflatten(out_tree, run(*xs))
 
     call.compile = compile_now
+    call.path = path  # the stored trace
+    call.preloaded = compiled is not None  # its executable came from ``preloaded``
     return call, status
 
 
@@ -217,6 +235,68 @@ def _save_out_tree(path: pathlib.Path, out_tree) -> None:
 
 def _load_out_tree(path: pathlib.Path):
     return pickle.loads(path.with_suffix(".tree").read_bytes())
+
+
+REMEMBERED = "last-run-{}.json"
+"""The file (under ``cache_dir/exported``) naming the artifact a run configuration used last."""
+
+
+def run_key(description: dict) -> str:
+    """A digest of a run's configuration as the user gave it (``description``), the package
+    source and the environment: what :func:`remember` files an artifact under."""
+    blob = {"description": description, "env": environment(), "source": source_digest()}
+    return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+def remember(cache_dir: str | None, key: str, path) -> None:
+    """Note that the run configuration ``key`` used the artifact ``path`` (for :func:`preload`)."""
+    if not cache_dir or path is None:
+        return
+    note = pathlib.Path(cache_dir) / SUBDIR / REMEMBERED.format(key)
+    text = json.dumps({"artifact": pathlib.Path(path).name})
+    if not note.exists() or note.read_text() != text:
+        with atomic_path(note) as tmp:
+            tmp.write_text(text)
+
+
+class Preload:
+    """The program a run configuration used last time (:func:`remember`), fetched in a
+    background thread before the run has built its problem: the stored trace is read, its
+    wrapper lowered and its executable read back from the compilation cache (a warm start's
+    largest piece, XLA's C++ running with Python free).  ``path`` is the artifact; the
+    other fields are there once :meth:`wait` returns True."""
+
+    def __init__(self, path: pathlib.Path):
+        self.path, self.exported, self.out_tree, self.compiled, self.error = path, None, None, None, None
+        self._thread = threading.Thread(target=self._work, name=f"preload-{path.stem}", daemon=True)
+        self._thread.start()
+
+    def _work(self):
+        try:
+            exported = jax.export.deserialize(bytearray(self.path.read_bytes()))
+            out_tree = _load_out_tree(self.path)
+            specs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in exported.in_avals]
+            self.compiled = jax.jit(exported.call).lower(*specs).compile()
+            self.exported, self.out_tree = exported, out_tree
+        except Exception as err:  # noqa: BLE001 - only a guess: the run then loads or traces as usual
+            self.error = err
+
+    def wait(self) -> bool:
+        """Join the thread; whether the program is there."""
+        self._thread.join()
+        return self.compiled is not None
+
+
+def remembered(cache_dir: str | None, key: str) -> pathlib.Path | None:
+    """The artifact the run configuration ``key`` used last, if noted and still there."""
+    if not cache_dir:
+        return None
+    note = pathlib.Path(cache_dir) / SUBDIR / REMEMBERED.format(key)
+    try:
+        path = note.parent / json.loads(note.read_text())["artifact"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return path if path.exists() else None
 
 
 class LazyCachedJit:
@@ -231,10 +311,21 @@ class LazyCachedJit:
         self._call, self.status = None, None
         self._prefetch = None  # (signature, thread, result dict) while a prefetch is pending
 
-    def _build(self, args):
-        return cached_jit(self._fn, args, name=self._name, description=self._description, cache_dir=self._cache_dir)
+    def _build(self, args, preloaded=None):
+        return cached_jit(self._fn, args, name=self._name, description=self._description, cache_dir=self._cache_dir,
+                          preloaded=preloaded)
 
-    def prefetch(self, *example_args) -> None:
+    @property
+    def path(self):
+        """The stored trace in use (None before the first call, or without a cache folder)."""
+        return getattr(self._call, "path", None)
+
+    @property
+    def preloaded(self) -> bool:
+        """Whether the first call ran a :class:`Preload`'s executable."""
+        return bool(getattr(self._call, "preloaded", False))
+
+    def prefetch(self, *example_args, preloaded: Preload | None = None) -> None:
         """Start getting the program for arguments shaped like ``example_args`` (their
         values do not matter) in a background thread: load or trace the stored trace and
         fetch its executable, which XLA compiles or reads back from the compilation cache
@@ -242,14 +333,23 @@ class LazyCachedJit:
         Python free).  The caller goes on preparing the real arguments meanwhile; the
         first call waits for the thread if its arguments have the same :func:`signature`
         and starts afresh otherwise.  An error in the thread is raised by that call.  Only
-        for arguments on one device, with a cache folder; otherwise it does nothing."""
+        for arguments on one device, with a cache folder; otherwise it does nothing.
+
+        ``preloaded``: a :class:`Preload` started earlier; if it is fetching this very
+        artifact, its thread's work is used instead of starting again."""
         if self._call is not None or self._prefetch is not None or not self._cache_dir or is_sharded(example_args):
             return
         result = {}
+        if preloaded is not None and preloaded.path != artifact_path(self._cache_dir, self._name, self._description,
+                                                                     example_args):
+            preloaded = None
 
         def work():
             try:
-                call, status = self._build(example_args)
+                if preloaded is not None:
+                    preloaded.wait()  # a failed preload: built below as usual
+                call, status = self._build(example_args, preloaded if preloaded is not None and
+                                           preloaded.compiled is not None else None)
                 call.compile()
                 result["built"] = (call, status)
             except BaseException as err:  # noqa: BLE001 - raised again by the first call
