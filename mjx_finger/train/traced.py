@@ -139,7 +139,7 @@ def cache_key(name: str, description: dict, args) -> str:
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
-def artifact_path(cache_dir: str, name: str, description: dict, args) -> pathlib.Path:
+def artefact_path(cache_dir: str, name: str, description: dict, args) -> pathlib.Path:
     """Where :func:`cached_jit` stores the trace of ``name`` for ``args``."""
     return pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
 
@@ -157,7 +157,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
       description: JSON-able description of everything else ``fn`` depends on
         (configuration, input-file digests); it goes into the key.
       cache_dir: the compilation cache folder; ``""``/``None`` gives plain ``jax.jit``.
-      preloaded: a finished :class:`Preload`; used if it holds this very artifact (the
+      preloaded: a finished :class:`Preload`; used if it holds this very artefact (the
         same key), otherwise ignored.
 
     Returns:
@@ -174,7 +174,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
     if sharded:
         leaves = _place_beside(leaves, replicated)
     specs = [_spec(x, sharded) for x in leaves]
-    path = artifact_path(cache_dir, name, description, args)
+    path = artefact_path(cache_dir, name, description, args)
     out_tree = None
 
     def flat(*xs):
@@ -238,22 +238,23 @@ def _load_out_tree(path: pathlib.Path):
 
 
 REMEMBERED = "last-run-{}.json"
-"""The file (under ``cache_dir/exported``) naming the artifact a run configuration used last."""
+"""The file (under ``cache_dir/exported``) naming the artefact a run configuration used last."""
 
 
 def run_key(description: dict) -> str:
     """A digest of a run's configuration as the user gave it (``description``), the package
-    source and the environment: what :func:`remember` files an artifact under."""
+    source and the environment: what :func:`remember` files an artefact under."""
     blob = {"description": description, "env": environment(), "source": source_digest()}
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
 def remember(cache_dir: str | None, key: str, path) -> None:
-    """Note that the run configuration ``key`` used the artifact ``path`` (for :func:`preload`)."""
+    """Note that the run configuration ``key`` used the artefact ``path`` (for :func:`remembered`
+    and :class:`Preload`)."""
     if not cache_dir or path is None:
         return
     note = pathlib.Path(cache_dir) / SUBDIR / REMEMBERED.format(key)
-    text = json.dumps({"artifact": pathlib.Path(path).name})
+    text = json.dumps({"artefact": pathlib.Path(path).name})
     if not note.exists() or note.read_text() != text:
         with atomic_path(note) as tmp:
             tmp.write_text(text)
@@ -263,7 +264,7 @@ class Preload:
     """The program a run configuration used last time (:func:`remember`), fetched in a
     background thread before the run has built its problem: the stored trace is read, its
     wrapper lowered and its executable read back from the compilation cache (a warm start's
-    largest piece, XLA's C++ running with Python free).  ``path`` is the artifact; the
+    largest piece, XLA's C++ running with Python free).  ``path`` is the artefact; the
     other fields are there once :meth:`wait` returns True."""
 
     def __init__(self, path: pathlib.Path):
@@ -276,8 +277,8 @@ class Preload:
             exported = jax.export.deserialize(bytearray(self.path.read_bytes()))
             out_tree = _load_out_tree(self.path)
             specs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in exported.in_avals]
-            self.compiled = jax.jit(exported.call).lower(*specs).compile()
-            self.exported, self.out_tree = exported, out_tree
+            compiled = jax.jit(exported.call).lower(*specs).compile()
+            self.exported, self.out_tree, self.compiled = exported, out_tree, compiled  # ``compiled`` last
         except Exception as err:  # noqa: BLE001 - only a guess: the run then loads or traces as usual
             self.error = err
 
@@ -288,12 +289,12 @@ class Preload:
 
 
 def remembered(cache_dir: str | None, key: str) -> pathlib.Path | None:
-    """The artifact the run configuration ``key`` used last, if noted and still there."""
+    """The artefact the run configuration ``key`` used last, if noted and still there."""
     if not cache_dir:
         return None
     note = pathlib.Path(cache_dir) / SUBDIR / REMEMBERED.format(key)
     try:
-        path = note.parent / json.loads(note.read_text())["artifact"]
+        path = note.parent / json.loads(note.read_text())["artefact"]
     except (OSError, ValueError, KeyError, TypeError):
         return None
     return path if path.exists() else None
@@ -336,20 +337,18 @@ class LazyCachedJit:
         for arguments on one device, with a cache folder; otherwise it does nothing.
 
         ``preloaded``: a :class:`Preload` started earlier; if it is fetching this very
-        artifact, its thread's work is used instead of starting again."""
+        artefact, its thread's work is used instead of starting again."""
         if self._call is not None or self._prefetch is not None or not self._cache_dir or is_sharded(example_args):
             return
         result = {}
-        if preloaded is not None and preloaded.path != artifact_path(self._cache_dir, self._name, self._description,
+        if preloaded is not None and preloaded.path != artefact_path(self._cache_dir, self._name, self._description,
                                                                      example_args):
             preloaded = None
 
         def work():
             try:
-                if preloaded is not None:
-                    preloaded.wait()  # a failed preload: built below as usual
-                call, status = self._build(example_args, preloaded if preloaded is not None and
-                                           preloaded.compiled is not None else None)
+                ready = preloaded if preloaded is not None and preloaded.wait() else None  # failed: as usual
+                call, status = self._build(example_args, ready)
                 call.compile()
                 result["built"] = (call, status)
             except BaseException as err:  # noqa: BLE001 - raised again by the first call
