@@ -80,7 +80,8 @@ def without_dead_code(closed):
     try:
         from jax._src.interpreters.partial_eval import dce_jaxpr
 
-        jaxpr, _ = dce_jaxpr(closed.jaxpr, True, instantiate=True)
+        # every output used, every input kept (a list, not a bool: older JAX takes only a list)
+        jaxpr, _ = dce_jaxpr(closed.jaxpr, [True] * len(closed.jaxpr.outvars), instantiate=True)
         return jex.core.ClosedJaxpr(jaxpr, closed.consts)
     except (ImportError, AttributeError, TypeError):
         return closed
