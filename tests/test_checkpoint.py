@@ -3,9 +3,12 @@ unopened.  No training and no gradient compile here."""
 
 import json
 import pickle
+import threading
 
 import numpy as np
 import pytest
+
+from conftest import JAX_CACHE_DIR
 
 
 class _Trap:
@@ -96,7 +99,13 @@ def test_an_old_pickle_checkpoint_is_refused_unopened(tmp_path, capsys):
     run, marker = tmp_path / "run", tmp_path / "opened"
     run.mkdir()
     _old_pickle(run / "checkpoint.pkl", marker)
-    assert main(["grasp", "--out", str(run), "--resume", "--no-video", "--quiet", "--steps", "1"]) == 2
+    def fetching():
+        return {t for t in threading.enumerate() if t.name.startswith(("prefetch", "preload"))}
+
+    before = fetching()
+    assert main(["grasp", "--out", str(run), "--resume", "--no-video", "--quiet", "--steps", "1",
+                 "--cache-dir", JAX_CACHE_DIR]) == 2  # the suite's cache, not the user's
+    assert fetching() <= before  # the refused checkpoint started no trace or compile in the background
     err = capsys.readouterr().err.strip()
     assert err == (f"error: --resume: {run / 'checkpoint.pkl'} is a pickle from an older version; it is not loaded "
                    "(pickles can run code): start a new run (another --out, or delete it)"), err

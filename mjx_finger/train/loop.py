@@ -111,6 +111,11 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     update = make_update(setup)
     template = _strong(setup.controller.init(jax.random.PRNGKey(config.seed)))  # the params' structure
     opt_template = init_opt_state(setup, template)
+    if resume:  # a missing or foreign checkpoint fails here, before any program is fetched
+        state = load_checkpoint(out, templates={"opt_state": opt_template})
+        if not _same_run(state["config"], dataclasses.asdict(config)):
+            raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
+                                "configuration (task, controller, loss, seed, lr ...); use another --out")
     # the step's program is loaded (or traced and compiled) in the background while the
     # start below is computed: a warm start's executable read overlaps the inverse dynamics
     # (an update without ``prefetch``, e.g. a test's stand-in, is traced at its first call)
@@ -118,10 +123,6 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         update.prefetch(template, opt_template, stage_weight(0), preloaded=early)
 
     if resume:
-        state = load_checkpoint(out, templates={"opt_state": opt_template})
-        if not _same_run(state["config"], dataclasses.asdict(config)):
-            raise TrainingError("--resume: the checkpoint in this folder was written by a different run "
-                                "configuration (task, controller, loss, seed, lr ...); use another --out")
         params = _strong(state["params"])
         opt_state = state["opt_state"] if config.optimizer == "lbfgs" else _strong(state["opt_state"])
         start, losses, wall_before = int(state["step"]), [float(x) for x in state["losses"]], float(state["wall_s"])
