@@ -189,8 +189,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
         exported, out_tree, compiled = preloaded.exported, preloaded.out_tree, preloaded.compiled
     elif path.exists():
         try:
-            exported = jax.export.deserialize(bytearray(path.read_bytes()))
-            out_tree = _load_out_tree(path)
+            exported, out_tree = _read_artefact(path)
         except Exception as err:  # noqa: BLE001 - a bad artefact is rebuilt, never fatal
             warnings.warn(f"ignoring unreadable traced function {path} ({err}); tracing again", stacklevel=2)
             exported = None
@@ -233,8 +232,9 @@ def _save_out_tree(path: pathlib.Path, out_tree) -> None:
         tmp.write_bytes(pickle.dumps(out_tree))
 
 
-def _load_out_tree(path: pathlib.Path):
-    return pickle.loads(path.with_suffix(".tree").read_bytes())
+def _read_artefact(path: pathlib.Path):
+    """``(exported, out_tree)``: the stored trace at ``path`` and its output tree."""
+    return jax.export.deserialize(bytearray(path.read_bytes())), pickle.loads(path.with_suffix(".tree").read_bytes())
 
 
 REMEMBERED = "last-run-{}.json"
@@ -274,8 +274,7 @@ class Preload:
 
     def _work(self):
         try:
-            exported = jax.export.deserialize(bytearray(self.path.read_bytes()))
-            out_tree = _load_out_tree(self.path)
+            exported, out_tree = _read_artefact(self.path)
             specs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in exported.in_avals]
             compiled = jax.jit(exported.call).lower(*specs).compile()
             self.exported, self.out_tree, self.compiled = exported, out_tree, compiled  # ``compiled`` last
