@@ -87,8 +87,20 @@ def without_dead_code(closed):
         return closed
 
 
+SCHEDULES = ("batched", "inline")
+"""When the adjoint rules take the step Jacobians.  ``"batched"``: after the forward scan,
+for all stored states at once (``lax.map`` over chunks of steps, ``vmap`` inside), one pass
+per tangent group: vectorised, the faster to run on the CPU (the trainer's 1 s grasp: 93
+ms), but the program holds the step three times (the forward scan and two tangent passes).
+``"inline"``: inside the forward scan, one ``jacfwd`` pass per step whose primal is the
+step itself: the step once in the program (trace 11.7 -> 4.3 s, XLA compile 23.4 -> 11.3
+s), 2.2x the run time (209 ms), the same gradient to rounding (4e-16 relative;
+``bench/jacobian_inline_experiment.py``, ``docs/benchmarks.md``).  For short runs, where
+compiling is most of the time."""
+
+
 def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | None = None,
-                           tangent_groups=None):
+                           tangent_groups=None, schedule: str = "batched"):
     """``lax.scan(lambda c, x: step(args, c, *x), carry0, (us, ks))[1]`` with the adjoint rule.
 
     Args:
@@ -104,11 +116,15 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
         index in exactly one group; None: one pass with every tangent.  Separate passes
         skip the tangents a group cannot reach (the finger: ``((0,), (1, 2, 3))`` puts
         the positions apart: 1.4x faster than one pass on the CPU, 192 -> 134 ms).
+        ``"batched"`` only: the inline schedule takes one pass (two inside the scan
+        compile and run slower).
+      schedule: ``"batched"`` or ``"inline"`` (:data:`SCHEDULES`).
 
     Returns:
       the stacked samples ``[T, ...]``.
     """
 
+    _check_schedule(schedule)
     n_parts = len(jax.tree_util.tree_leaves(carry0)) + 1
     if tangent_groups is not None and sorted(i for g in tangent_groups for i in g) != list(range(n_parts)):
         raise ValueError(f"tangent_groups {tangent_groups} must hold each of 0 .. {n_parts - 1} (the carry's "
@@ -117,29 +133,33 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
     # derivative taken) traces the step itself, once
     replayed = trace_once(step)
 
-    def forward(args, carry0, us, ks, keep_carries: bool):
-        step_fn = replayed if keep_carries else step
-
+    def forward(args, carry0, us, ks, keep: bool):
         def body(c, x):
-            c2, s = step_fn(args, c, *x)
-            return c2, ((s, c) if keep_carries else s)
+            if not keep:
+                return step(args, c, *x)
+            if schedule == "inline":
+                (c2, s), jac = _step_with_jacobians(replayed, args, c, *x)
+                return c2, (s, jac)
+            c2, s = replayed(args, c, *x)
+            return c2, (s, c)
 
         return jax.lax.scan(body, carry0, (us, ks))[1]
 
     @jax.custom_vjp
     def run(args, carry0, us, ks):
-        return forward(args, carry0, us, ks, keep_carries=False)
+        return forward(args, carry0, us, ks, keep=False)
 
     def run_fwd(args, carry0, us, ks):
-        samples, carries = forward(args, carry0, us, ks, keep_carries=True)
-        return samples, (args, carries, us, ks)
+        samples, kept = forward(args, carry0, us, ks, keep=True)
+        return samples, (args, carry0, kept, us, ks)
 
     def run_bwd(res, g_samples):
-        args, carries, us, ks = res
-        c_flat0, unravel_c = ravel_pytree(first_row(carries))
+        args, carry0, kept, us, ks = res
+        c_flat0, unravel_c = ravel_pytree(carry0)
         _, unravel_u = ravel_pytree(first_row(us))
         nc = c_flat0.shape[0]
-        jc, js = _step_jacobians(replayed, args, carries, us, ks, chunk, tangent_groups)
+        jc, js = kept if schedule == "inline" else _step_jacobians(replayed, args, kept, us, ks, chunk,
+                                                                   tangent_groups)
         gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_samples)
 
         def adjoint(lam_next, inp):
@@ -155,42 +175,59 @@ def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | No
     return run(args, carry0, us, ks)
 
 
+def _check_schedule(schedule: str) -> None:
+    if schedule not in SCHEDULES:
+        raise ValueError(f"unknown Jacobian schedule {schedule!r}; choose one of {', '.join(SCHEDULES)}")
+
+
+def _jacobians_of_step(step, args, c, u, k, tangent_groups):
+    """``((c_next, sample), (jc [nc, nc + nu], js [ns, nc + nu]))``: one step's outputs and its
+    Jacobians of the next carry and of the sample w.r.t. ``(carry, u)`` (flattened), in
+    forward mode, one pass per group of inputs (the outputs from the first pass's primal)."""
+    c_leaves = jax.tree_util.tree_leaves(c)
+    c_def = jax.tree_util.tree_structure(c)
+    u_flat, unravel_u = ravel_pytree(u)
+    # the inputs as flat vectors: the carry's leaves, then the per-step input
+    parts = [leaf.reshape(-1) for leaf in c_leaves] + [u_flat]
+
+    def flat_step(xs):
+        leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
+        c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(xs[-1]), k)
+        return (ravel_pytree(c2)[0], ravel_pytree(s)[0]), (c2, s)
+
+    # The Jacobian columns, one forward-mode pass per group of inputs, the other inputs
+    # held constant: JAX then carries no tangent through the parts of the step a group
+    # does not reach (the finger's positions drive the kinematics and the tendons, its
+    # velocities, warm start and forces only the dynamics and the solver).
+    blocks, outputs = {}, None
+    for group in tangent_groups or (tuple(range(len(parts))),):
+        def of_group(sub, group=group):
+            xs = list(parts)
+            for i, x in zip(group, sub):
+                xs[i] = x
+            return flat_step(xs)
+
+        (jac_c, jac_s), aux = jax.jacfwd(of_group, has_aux=True)(tuple(parts[i] for i in group))
+        outputs = aux if outputs is None else outputs
+        for n, i in enumerate(group):
+            blocks[i] = (jac_c[n], jac_s[n])
+    jacobians = tuple(jnp.concatenate([blocks[i][j] for i in range(len(parts))], axis=1) for j in range(2))
+    return outputs, jacobians
+
+
+def _step_with_jacobians(step, args, c, u, k):
+    """The inline schedule's step: its outputs and Jacobians from one forward-mode pass."""
+    return _jacobians_of_step(step, args, c, u, k, None)
+
+
 def _step_jacobians(step, args, carries, us, ks, chunk, tangent_groups):
     """``(jc [T, nc, nc + nu], js [T, ns, nc + nu])``: each step's Jacobians of the next carry
     and of the sample w.r.t. ``(carry, u)`` (flattened), in forward mode, for all steps at
-    once (``vmap`` in chunks of ``chunk`` steps), one pass per group of inputs."""
-    c_row = first_row(carries)
-    c_def = jax.tree_util.tree_structure(c_row)
-    _, unravel_u = ravel_pytree(first_row(us))
-
+    once (``vmap`` in chunks of ``chunk`` steps), one pass per group of inputs (the batched
+    schedule)."""
     def jacobians(inp):
         c, u, k = inp
-        c_leaves = jax.tree_util.tree_leaves(c)
-        # the inputs as flat vectors: the carry's leaves, then the per-step input
-        parts = [leaf.reshape(-1) for leaf in c_leaves] + [ravel_pytree(u)[0]]
-
-        def flat_step(xs):
-            leaves = [x.reshape(leaf.shape) for x, leaf in zip(xs, c_leaves)]
-            c2, s = step(args, jax.tree_util.tree_unflatten(c_def, leaves), unravel_u(xs[-1]), k)
-            return ravel_pytree(c2)[0], ravel_pytree(s)[0]
-
-        # The Jacobian columns, one forward-mode pass per group of inputs, the other
-        # inputs held constant: JAX then carries no tangent through the parts of the
-        # step a group does not reach (the finger's positions drive the kinematics
-        # and the tendons, its velocities, warm start and forces only the dynamics
-        # and the solver).
-        blocks = {}
-        for group in tangent_groups or (tuple(range(len(parts))),):
-            def of_group(sub, group=group):
-                xs = list(parts)
-                for i, x in zip(group, sub):
-                    xs[i] = x
-                return flat_step(xs)
-
-            jac_c, jac_s = jax.jacfwd(of_group)(tuple(parts[i] for i in group))
-            for n, i in enumerate(group):
-                blocks[i] = (jac_c[n], jac_s[n])
-        return tuple(jnp.concatenate([blocks[i][j] for i in range(len(parts))], axis=1) for j in range(2))
+        return _jacobians_of_step(step, args, c, u, k, tangent_groups)[1]
 
     return _chunked_map(jacobians, (carries, us, ks), chunk or DEFAULT_CHUNK)
 
@@ -220,7 +257,8 @@ def _chunked_map(fn, xs, chunk: int):
 
 
 def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callable, args, theta, carry0,
-                                       hidden0, xs, ks, chunk: int | None = None, tangent_groups=None):
+                                       hidden0, xs, ks, chunk: int | None = None, tangent_groups=None,
+                                       schedule: str = "batched"):
     """A closed-loop rollout whose reverse rule is the adjoint recursion: the physics' step
     Jacobians in forward mode (all steps at once, as :func:`scan_with_jacobian_vjp`), the
     policy's derivatives by its own VJP, one step at a time in the backward scan.
@@ -243,19 +281,24 @@ def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callabl
 
     (``A..D`` as in :func:`scan_with_jacobian_vjp`).  The physics never sees the policy's
     parameters as tangents, so its forward-mode pass costs what the open-loop rule's does.
-    ``tangent_groups`` index ``carry leaves + [u]`` as there.
+    ``tangent_groups`` and ``schedule`` as there.
     """
+    _check_schedule(schedule)
     replayed = trace_once(phys_step)  # as in scan_with_jacobian_vjp: the VJP's passes share one trace
 
     def forward(args, theta, carry0, hidden0, xs, ks, keep: bool):
-        step_fn = replayed if keep else phys_step
-
         def body(state, inp):
             c, h = state
             x, k = inp
             u, h2, p = policy_step(theta, c, h, x)
-            c2, s = step_fn(args, c, u, k)
-            return (c2, h2), ((s, p), (c, h, u)) if keep else (s, p)
+            if not keep:
+                c2, s = phys_step(args, c, u, k)
+                return (c2, h2), (s, p)
+            if schedule == "inline":
+                (c2, s), jac = _step_with_jacobians(replayed, args, c, u, k)
+            else:
+                (c2, s), jac = replayed(args, c, u, k), None
+            return (c2, h2), ((s, p), (c, h, u, jac))
 
         return jax.lax.scan(body, (carry0, hidden0), (xs, ks))[1]
 
@@ -264,16 +307,16 @@ def scan_closed_loop_with_jacobian_vjp(phys_step: Callable, policy_step: Callabl
         return forward(args, theta, carry0, hidden0, xs, ks, keep=False)
 
     def run_fwd(args, theta, carry0, hidden0, xs, ks):
-        samples, (cs, hs, us) = forward(args, theta, carry0, hidden0, xs, ks, keep=True)
-        return samples, (args, theta, cs, hs, us, xs, ks)
+        samples, (cs, hs, us, jac) = forward(args, theta, carry0, hidden0, xs, ks, keep=True)
+        return samples, (args, theta, cs, hs, us, jac, xs, ks)
 
     def run_bwd(res, g):
-        args, theta, cs, hs, us, xs, ks = res
+        args, theta, cs, hs, us, jac, xs, ks = res
         g_s, g_p = g
         c_row = first_row(cs)
         c_flat0, unravel_c = ravel_pytree(c_row)
         nc = c_flat0.shape[0]
-        jc, js = _step_jacobians(replayed, args, cs, us, ks, chunk, tangent_groups)
+        jc, js = jac if schedule == "inline" else _step_jacobians(replayed, args, cs, us, ks, chunk, tangent_groups)
         gs = jax.vmap(lambda s: ravel_pytree(s)[0])(g_s)
 
         def adjoint(state, inp):

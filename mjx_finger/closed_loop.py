@@ -62,10 +62,11 @@ def rollout_policy(mx: mjx.Model, policy: TrackingPolicy, params, reference_xz_m
 
     carry0 = (qpos0, qvel0, d0.qacc_warmstart)
     h0 = policy.initial_state()
-    if gradient == "jacobian":
+    if gradient in ("jacobian", "inline"):
         samples, _ = scan_closed_loop_with_jacobian_vjp(phys_step, policy_step, (mx, d0), params, carry0, h0,
                                                         windows, push, chunk=jacobian_chunk,
-                                                        tangent_groups=tangent_groups(len(carry0)))
+                                                        tangent_groups=tangent_groups(len(carry0)),
+                                                        schedule="inline" if gradient == "inline" else "batched")
     else:
         def body(state, inp):
             carry, h = state

@@ -127,14 +127,16 @@ def check_forces(forces_n, max_force_n=C.MAX_TENDON_FORCE_N, nu: int = len(C.TEN
                               f"{f[tuple(bad)]:.4g} N at index {tuple(bad)}")
 
 
-GRADIENTS = ("reverse", "jacobian")
+GRADIENTS = ("reverse", "jacobian", "inline")
 """How :func:`rollout` is differentiated: ``"reverse"`` (JAX reverse mode through every
-``mjx.step``; gradients reach every input, the model's parameters included) or
+``mjx.step``; gradients reach every input, the model's parameters included),
 ``"jacobian"`` (:mod:`mjx_finger.adjoint`: per-step forward-mode Jacobians, taken for
-all steps at once, and the adjoint recursion; the same gradient w.r.t. the forces and
-the initial state, none w.r.t. the model; on the CPU 4.3x faster than reverse mode for
-the 1 s grasp (134 vs 578 ms) and also the faster one in batches (8.05 vs 6.21
-gradients/s at N = 16); ``docs/benchmarks.md``)."""
+all steps at once after the forward pass, and the adjoint recursion; the same gradient
+w.r.t. the forces and the initial state, none w.r.t. the model; on the CPU 4.3x faster
+than reverse mode for the 1 s grasp (134 vs 578 ms) and also the faster one in batches
+(8.05 vs 6.21 gradients/s at N = 16); ``docs/benchmarks.md``) or ``"inline"`` (the same
+rule with each step's Jacobians taken inside the forward pass, ``adjoint.SCHEDULES``:
+about half the trace and compile time, about twice the run time; for short runs)."""
 
 JACOBIAN_STEPS_PER_BATCH = 1024
 """With ``gradient="jacobian"`` under ``vmap`` over ``N`` rollouts, each vectorised Jacobian
@@ -170,9 +172,9 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
       reflex: a :class:`mjx_finger.reflex.Reflex`, or None: then ``forces_n`` is the
         feedforward and the stretch reflex adds feedback (closed loop); the applied
         tensions are in the result's ``tendon_force_n``.
-      gradient: ``"reverse"`` or ``"jacobian"`` (see :data:`GRADIENTS`); the values are
-        identical, only the derivative rule differs.  With ``"jacobian"`` no gradient
-        flows to ``mx`` or ``reflex``.
+      gradient: ``"reverse"``, ``"jacobian"`` or ``"inline"`` (see :data:`GRADIENTS`); the
+        values are identical, only the derivative rule differs.  With ``"jacobian"`` and
+        ``"inline"`` no gradient flows to ``mx`` or ``reflex``.
       jacobian_chunk: with ``"jacobian"``, steps per vectorised Jacobian batch (None:
         ``adjoint.DEFAULT_CHUNK``, 64); under ``vmap`` use :func:`jacobian_chunk_for_batch`.
 
@@ -208,9 +210,10 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
         carry0 = carry0 + (d0.ten_length, d0.ten_length)
     ks = jnp.arange(n)
     args = (mx, reflex, d0)  # the step's constants (no gradient to them with "jacobian")
-    if gradient == "jacobian":
+    if gradient in ("jacobian", "inline"):
         samples = scan_with_jacobian_vjp(step, args, carry0, forces_n, ks, chunk=jacobian_chunk,
-                                         tangent_groups=tangent_groups(len(carry0)))
+                                         tangent_groups=tangent_groups(len(carry0)),
+                                         schedule="inline" if gradient == "inline" else "batched")
     else:
         samples = jax.lax.scan(lambda c, x: step(args, c, *x), carry0, (forces_n, ks))[1]
     return trajectory_from_samples(mx, ids, samples)

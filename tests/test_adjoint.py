@@ -20,26 +20,34 @@ def _step(args, carry, u, k):
     return (x2, v2, w2), (x2 * v2[0], jnp.stack([w2.sum(), u.sum()]))
 
 
-def _loss(us, carry0, rule, groups=None):
+def _loss(us, carry0, rule, groups=None, schedule="batched"):
     args = (jnp.array(0.7),)
     ks = jnp.arange(us.shape[0])
     if rule == "reverse":
         samples = jax.lax.scan(lambda c, x: _step(args, c, *x), carry0, (us, ks))[1]
     else:
-        samples = scan_with_jacobian_vjp(_step, args, carry0, us, ks, chunk=4, tangent_groups=groups)
+        samples = scan_with_jacobian_vjp(_step, args, carry0, us, ks, chunk=4, tangent_groups=groups,
+                                         schedule=schedule)
     return sum(jnp.sum(jnp.sin(s) ** 2) for s in jax.tree_util.tree_leaves(samples))
 
 
 @pytest.mark.parametrize("groups", [None, ((0,), (1, 2, 3)), ((0,), (1,), (2,), (3,)), ((3, 1), (0, 2))])
-def test_grouped_jacobian_rule_equals_reverse_mode(groups):
+@pytest.mark.parametrize("schedule", ["batched", "inline"])
+def test_grouped_jacobian_rule_equals_reverse_mode(groups, schedule):
     rng = np.random.default_rng(0)
     us = jnp.asarray(rng.normal(size=(11, 4)))  # 11 steps: chunks of 4 with a padded last chunk
     carry0 = (jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=1)))
     ref = jax.grad(_loss, argnums=(0, 1))(us, carry0, "reverse")
-    got = jax.grad(_loss, argnums=(0, 1))(us, carry0, "jacobian", groups)
+    got = jax.grad(_loss, argnums=(0, 1))(us, carry0, "jacobian", groups, schedule)
     for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(got)):
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
     assert float(jnp.max(jnp.abs(ref[0]))) > 0
+
+
+def test_an_unknown_schedule_is_refused():
+    us, carry0 = jnp.zeros((3, 4)), (jnp.zeros(2), jnp.zeros(2), jnp.zeros(1))
+    with pytest.raises(ValueError, match="unknown Jacobian schedule 'later'; choose one of batched, inline"):
+        scan_with_jacobian_vjp(_step, (jnp.array(0.7),), carry0, us, jnp.arange(3), schedule="later")
 
 
 def test_the_step_runs_its_python_once_per_signature():

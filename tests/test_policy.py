@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from jax.flatten_util import ravel_pytree
 
-from conftest import JAX_CACHE_DIR
+from conftest import JAX_CACHE_DIR, TRAINING_GRADIENT
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,8 @@ def test_network_is_the_same_in_numpy_and_jax(small_policy):
 
 def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(small_policy, fixed_model):
     """The MJX closed loop equals the C one step for step, and the ``jacobian`` rule's gradient
-    (physics Jacobians in forward mode, the policy's VJP per step) is the slope of the loss."""
+    (physics Jacobians in forward mode, the policy's VJP per step) is the slope of the loss;
+    the ``inline`` schedule (the Jacobians inside the rollout) gives the same gradient."""
     from mjx_finger.closed_loop import rollout_policy, rollout_policy_c
     from mjx_finger.sim import to_mjx
 
@@ -83,6 +84,8 @@ def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(s
     fd = [(float(f_value(flat + e * v)) - float(f_value(flat - e * v))) / (2 * e) for e in (1e-5, 1e-6)]
     assert abs(fd[0] - fd[1]) <= 1e-4 * abs(fd[1])  # smooth along v
     assert float(grad @ v) == pytest.approx(fd[1], rel=1e-5)  # measured ~3e-8 relative (150 steps, scratch)
+    inline = jax.grad(lambda f: loss(f, "inline")[0])(flat)
+    np.testing.assert_allclose(np.asarray(inline), np.asarray(grad), rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(grad))))
 
 
 def test_movements_are_reachable_reproducible_and_held_out_apart(fixed_model):
@@ -231,7 +234,8 @@ def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_pat
     from mjx_finger.train.policy import PolicyConfig, train_policy
 
     options = dict(n_train=4, n_test=2, hidden=4, mlp=(8,), lookahead_steps=(0, 10), bc_steps=3, bc_batch=2,
-                   steps=4, batch=2, window_steps=30, checkpoint_every=2, cache_dir=JAX_CACHE_DIR)
+                   steps=4, batch=2, window_steps=30, checkpoint_every=2, cache_dir=JAX_CACHE_DIR,
+                   gradient=TRAINING_GRADIENT)
     full = train_policy(PolicyConfig(out=str(tmp_path / "full"), **options), progress=False)
     half = PolicyConfig(out=str(tmp_path / "half"), **options)
     assert train_policy(half, progress=False, stop_after_steps=2)["interrupted_at_step"] == 2

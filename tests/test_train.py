@@ -169,11 +169,12 @@ def test_inverse_kinematics_tracks_a_reachable_path():
 
 # --- the training loop (one small compiled run, reused) -----------------------------------
 def _config(out, reference, **kw):
-    from conftest import JAX_CACHE_DIR
+    from conftest import JAX_CACHE_DIR, TRAINING_GRADIENT
     from mjx_finger.train.loop import TrainConfig
 
     # the session's compilation cache: the runs below share one stored trace (train/traced.py)
-    options = dict(steps=4, video=False, cache_dir=JAX_CACHE_DIR, checkpoint_every=2, tol=0.0)
+    options = dict(steps=4, video=False, cache_dir=JAX_CACHE_DIR, checkpoint_every=2, tol=0.0,
+                   gradient=TRAINING_GRADIENT)
     options.update(kw)
     return TrainConfig(task="custom", out=str(out), reference=str(reference), **options)
 

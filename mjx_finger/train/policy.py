@@ -39,6 +39,7 @@ import optax
 from mjx_finger.io_utils import write_json
 from mjx_finger.movements import MovementDistribution, sample_movements, windows
 from mjx_finger.policy import TrackingPolicy, save_policy
+from mjx_finger.sim import GRADIENTS
 from mjx_finger.train.checkpoint import with_defaults
 from mjx_finger.train.policy_objective import (apg_loss_fn, bc_loss_fn, finger_scales,  # noqa: F401 (re-exported)
                                                policy_model, window_batch)
@@ -68,7 +69,7 @@ class PolicyConfig:
         (and their three mass factors another): the whole finger changed at once.
       posture_fraction: the share of posture-seeking movements in the training and
         held-out sets (``mjx_finger.movements``; 0: random tensions only).
-      gradient: the closed-loop rule, ``jacobian`` or ``reverse``.
+      gradient: the closed-loop rule, ``jacobian``, ``inline`` or ``reverse`` (``sim.GRADIENTS``).
       devices: split each batch over this many devices (None: 1; ``batch`` must be a
         multiple).
       checkpoint_every: policy-gradient steps between checkpoints.
@@ -122,8 +123,8 @@ class PolicyConfig:
             raise ValueError(f"--common-scale-fraction must be in [0, 1], got {self.common_scale_fraction}")
         if not 0.0 <= self.posture_fraction <= 1.0:
             raise ValueError(f"--posture-fraction must be in [0, 1], got {self.posture_fraction}")
-        if self.gradient not in ("jacobian", "reverse"):
-            raise ValueError(f"unknown gradient {self.gradient!r}; choose jacobian or reverse")
+        if self.gradient not in GRADIENTS:
+            raise ValueError(f"unknown gradient {self.gradient!r}; choose one of {', '.join(GRADIENTS)}")
         if self.init_policy and not pathlib.Path(self.init_policy).is_dir():
             raise ValueError(f"--init-policy {self.init_policy}: no such folder; give a policy folder "
                              "(policy.json + policy_params.npz, e.g. models/policy)")
@@ -451,8 +452,9 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
         ap.add_argument(f"--{name.replace('_', '-')}", type=float, nargs=2, metavar=("LOW", "HIGH"),
                         default=(lo, hi), help=f"domain randomisation: each window's {what}, "
                         f"scaled by a factor uniform in [LOW, HIGH] (default {lo} {hi})")
-    ap.add_argument("--gradient", default=defaults.gradient, choices=["jacobian", "reverse"],
-                    help="the closed-loop gradient rule (default jacobian)")
+    ap.add_argument("--gradient", default=defaults.gradient, choices=list(GRADIENTS),
+                    help="the closed-loop gradient rule: jacobian (default), inline (half the compile, "
+                         "twice the run time) or reverse")
     ap.add_argument("--time-budget", type=float, dest="time_budget_s",
                     help="stop after this many seconds with a checkpoint (continue with --resume)")
     ap.add_argument("--finish-at-time-budget", action="store_true",

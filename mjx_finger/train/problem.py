@@ -87,8 +87,9 @@ class TrainConfig:
       gradient: how the rollout is differentiated (``mjx_finger.sim.GRADIENTS``):
         "jacobian" (default: per-step forward-mode Jacobians for all steps at once,
         then the adjoint recursion; the same gradient, 4.3x faster per grasp CTRNN
-        gradient on the CPU, 134 vs 578 ms; ``sim.GRADIENTS``) or
-        "reverse" (JAX reverse mode through every step).
+        gradient on the CPU, 134 vs 578 ms; ``sim.GRADIENTS``), "inline" (the same rule
+        with each step's Jacobians taken inside the rollout: about half the compile
+        time, twice the run time) or "reverse" (JAX reverse mode through every step).
       fixed_tendons: simulate with ``load_model(fixed_tendons=True)`` (default): the
         pulley-routed FS, IO, FP as MuJoCo fixed tendons, the same finger (trajectories
         to 1e-15 rad) with a cheaper step (the grasp CTRNN gradient 1.45x faster per

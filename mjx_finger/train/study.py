@@ -194,10 +194,11 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
               cache_dir: str | None = None, optimizer: str = "lbfgs", vmap: bool | None = None,
               resume: bool = False, checkpoint_every: int | None = None,
               linesearch_steps: int | None = None, fixed_tendons: bool = True,
-              devices: int | None = None) -> dict:
+              devices: int | None = None, gradient: str = "jacobian") -> dict:
     """Train every variant of ``study`` (from :func:`load_study`), write the tables and the
-    chart into ``out``; return the ``study.json`` content.  ``fixed_tendons``: as in
-    ``train.loop.TrainConfig`` (each variant's constant-arm tendons as fixed tendons).
+    chart into ``out``; return the ``study.json`` content.  ``fixed_tendons``, ``gradient``:
+    as in ``train.loop.TrainConfig`` (each variant's constant-arm tendons as fixed tendons;
+    the gradient rule, ``sim.GRADIENTS``).
     ``devices``: split each vmapped batch of variants over this many devices
     (``mjx_finger.parallel``'s mesh; None or 1: one device); implies ``vmap``.
 
@@ -227,6 +228,7 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
     if checkpoint_every is not None:
         extra["checkpoint_every"] = checkpoint_every
     extra["fixed_tendons"] = fixed_tendons
+    extra["gradient"] = gradient
     options = dict(task=task, steps=steps, dt_s=dt_s, video=video, optimizer=optimizer, **extra)
     loop.TrainConfig(out=str(out), **options).validate()  # bad options fail before anything is done or written
     out.mkdir(parents=True, exist_ok=True)
@@ -327,6 +329,9 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
                          "are written, the variant's metrics.json says video: 'failed: <reason>')")
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="every tendon spatial (default: constant-arm tendons as fixed tendons, the same finger)")
+    ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "inline", "reverse"],
+                    help="the gradient rule (as python -m train's --gradient; inline: half the compile time, "
+                         "twice the run time)")
     ap.add_argument("--sequential", action="store_true", help="train every variant alone (no vmap batching)")
     how = ap.add_mutually_exclusive_group()
     how.add_argument("--vmap", dest="vmap", action="store_const", const=True,
@@ -360,7 +365,7 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
                            progress=not args.quiet, sequential=args.sequential, reuse=args.reuse,
                            cache_dir=args.cache_dir, optimizer=args.optimizer, vmap=args.vmap, resume=args.resume,
                            checkpoint_every=args.checkpoint_every, linesearch_steps=args.linesearch_steps,
-                           fixed_tendons=args.fixed_tendons, devices=args.devices)
+                           fixed_tendons=args.fixed_tendons, devices=args.devices, gradient=args.gradient)
     except StudyInterrupted as err:
         print(f"interrupted: {err}. Continue with the same command and --resume.", flush=True)
         return 130
