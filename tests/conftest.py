@@ -36,15 +36,6 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 SHARED = REPO.parent / "shared"
 
-TRAINING_GRADIENT = "inline"
-"""The gradient rule of the suite's training runs (trainer, multi-start, studies, the
-installed command): the default ``"jacobian"`` rule with each step's Jacobians taken inside
-the rollout (``mjx_finger.adjoint.SCHEDULES``), the same gradient to rounding
-(``tests/test_gradients.py``, ``tests/test_adjoint.py``, ``tests/test_policy.py`` check both
-schedules against each other and against finite differences) and about half the compile
-time, which is most of these tests' time.  What the training tests check (results written,
-resumed runs identical, batches split over devices) does not depend on the schedule."""
-
 
 def pytest_collection_modifyitems(config, items):
     """Each test's ``xdist_group`` is its file (``pytest -n 2 --dist loadgroup``, the CI command):
@@ -103,5 +94,5 @@ def tiny_keystroke_study(tmp_path_factory):
         {"name": "intact", "surgery": []}, {"name": "FS cut", "surgery": [{"op": "cut", "tendon": "FS"}]}]}))
     out = tmp / "study"
     result = run_study(load_study(study_file), out, task="keystroke", steps=1, dt_s=0.003, progress=False,
-                       cache_dir=JAX_CACHE_DIR, optimizer="adam", vmap=True, gradient=TRAINING_GRADIENT)
+                       cache_dir=JAX_CACHE_DIR, optimizer="adam", vmap=True)
     return result, out

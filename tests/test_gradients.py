@@ -84,8 +84,8 @@ def test_grasp_gradient_matches_finite_differences_where_joints_ride_their_limit
 
 
 def test_inline_schedule_gives_the_jacobian_rules_gradient_where_joints_ride_their_limits(grasp):
-    """``gradient="inline"`` (the step Jacobians inside the rollout: the suite's training runs
-    use it, ``conftest.TRAINING_GRADIENT``) is the default rule's gradient, entry by entry."""
+    """``gradient="inline"`` (the step Jacobians inside the rollout) is the default rule's
+    gradient, entry by entry."""
     g, _, grad = grasp
     _, losses = G.grasp_problem(["inline"])
     grad_inline = jax.jit(jax.grad(losses["inline"]))
@@ -129,7 +129,7 @@ def test_keystroke_gradient_matches_finite_differences_in_contact_with_the_key()
     fd = central_difference(value, x0, v, 1e-5)
     print(f"keystroke in contact: jacobian {directional:+.10e}, FD(1e-5) {fd:+.10e}")
     assert abs(directional - fd) <= 1e-5 * abs(fd), (directional, fd)
-    # the inline schedule (the suite's training rule) gives the same gradient through the contact
+    # the inline schedule gives the same gradient through the contact
     inline = jax.jit(jax.grad(lambda x: loss(x, "inline")))(jnp.asarray(x0))
     a = np.asarray(grad(jnp.asarray(x0)))
     np.testing.assert_allclose(np.asarray(inline), a, rtol=1e-8, atol=1e-10 * np.max(np.abs(a)))

@@ -18,7 +18,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import JAX_CACHE_DIR, REPO, TRAINING_GRADIENT
+from conftest import JAX_CACHE_DIR, REPO
 
 NOISE = ("Failed to import warp", "Failed to import mujoco_warp", "os.fork() was called", "Traceback")
 
@@ -80,8 +80,7 @@ def test_installed_command_trains_one_step_and_writes_a_video(installed, tmp_pat
         f"{ti},{20 * ti / 0.15},{30 * ti / 0.15},{10 * ti / 0.15}" for ti in t) + "\n")
     run = tmp_path / "run"
     out = subprocess.run([str(bin_dir / "mjx-finger"), "train", "custom", "--reference", str(reference),
-                          "--steps", "1", "--out", str(run), "--cache-dir", JAX_CACHE_DIR, "--quiet",
-                          "--gradient", TRAINING_GRADIENT],
+                          "--steps", "1", "--out", str(run), "--cache-dir", JAX_CACHE_DIR, "--quiet"],
                          cwd=elsewhere, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
     metrics = json.loads((run / "metrics.json").read_text())

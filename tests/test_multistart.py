@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import JAX_CACHE_DIR, TRAINING_GRADIENT, with_xla_flag
+from conftest import JAX_CACHE_DIR, with_xla_flag
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
@@ -33,7 +33,7 @@ def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run
     from mjx_finger.train.loop import TrainConfig, train
 
     common = ["custom", "--reference", str(small_reference), "--steps", "4", "--tol", "0", "--no-video",
-              "--quiet", "--cache-dir", JAX_CACHE_DIR, "--gradient", TRAINING_GRADIENT]
+              "--quiet", "--cache-dir", JAX_CACHE_DIR]
     proc = _run_cli([*common, "--seeds", "3", "--devices", "2", "--out", str(tmp_path / "ms")], devices=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((tmp_path / "ms" / "metrics.json").read_text())
@@ -48,8 +48,7 @@ def test_multistart_over_two_devices_keeps_the_best_and_lane_0_is_the_single_run
     assert (tmp_path / "ms" / "starts.png").stat().st_size > 10_000
     # lane 0 is the controller's own start, trained exactly as a single run trains it
     single = train(TrainConfig(task="custom", out=str(tmp_path / "one"), reference=str(small_reference), steps=4,
-                               tol=0.0, video=False, cache_dir=JAX_CACHE_DIR, gradient=TRAINING_GRADIENT),
-                   progress=False)
+                               tol=0.0, video=False, cache_dir=JAX_CACHE_DIR), progress=False)
     assert m["per_start_fingertip_rmse_m"][0] == pytest.approx(single["fingertip_rmse_m"], rel=1e-6)
     assert starts["losses"][0] == pytest.approx(json.loads((tmp_path / "one" / "losses.json").read_text()),
                                                 rel=1e-6)
@@ -63,7 +62,6 @@ def test_multistart_with_adam(tmp_path, small_reference):
     test's (same batch shape and mesh)."""
     proc = _run_cli(["custom", "--reference", str(small_reference), "--optimizer", "adam", "--steps", "3", "--tol",
                      "0", "--seeds", "3", "--devices", "2", "--no-video", "--quiet", "--cache-dir", JAX_CACHE_DIR,
-                     "--gradient", TRAINING_GRADIENT,
                      "--out", str(tmp_path / "adam")], devices=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
     m = json.loads((tmp_path / "adam" / "metrics.json").read_text())
@@ -134,8 +132,7 @@ STUDY_OVER_DEVICES = r"""
 import json, sys
 from mjx_finger.train.study import load_study, run_study
 study = load_study(sys.argv[1])
-options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", cache_dir=sys.argv[3],
-               gradient=sys.argv[4])
+options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", cache_dir=sys.argv[3])
 split = run_study(study, sys.argv[2] + "/split", devices=2, **options)
 alone = run_study(study, sys.argv[2] + "/alone", vmap=False, **options)
 print(json.dumps({k: [[v["name"], v["final_loss"]] for v in r["variants"]] for k, r in (("split", split), ("alone", alone))}))
@@ -153,8 +150,7 @@ def test_study_splits_its_batch_over_two_devices(tmp_path):
         {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.02}]},
         {"name": "FS weaker", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.01}]}]}))
     env = dict(os.environ, XLA_FLAGS=with_xla_flag("--xla_force_host_platform_device_count=2"), JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", STUDY_OVER_DEVICES, str(study_file), str(tmp_path), JAX_CACHE_DIR,
-                           TRAINING_GRADIENT],
+    proc = subprocess.run([sys.executable, "-c", STUDY_OVER_DEVICES, str(study_file), str(tmp_path), JAX_CACHE_DIR],
                           cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(proc.stdout.strip().splitlines()[-1])

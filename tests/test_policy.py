@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from jax.flatten_util import ravel_pytree
 
-from conftest import JAX_CACHE_DIR, TRAINING_GRADIENT
+from conftest import JAX_CACHE_DIR
 
 
 @pytest.fixture(scope="module")
@@ -234,8 +234,7 @@ def test_policy_training_runs_checkpoints_and_resumes_to_the_same_result(tmp_pat
     from mjx_finger.train.policy import PolicyConfig, train_policy
 
     options = dict(n_train=4, n_test=2, hidden=4, mlp=(8,), lookahead_steps=(0, 10), bc_steps=3, bc_batch=2,
-                   steps=4, batch=2, window_steps=30, checkpoint_every=2, cache_dir=JAX_CACHE_DIR,
-                   gradient=TRAINING_GRADIENT)
+                   steps=4, batch=2, window_steps=30, checkpoint_every=2, cache_dir=JAX_CACHE_DIR)
     full = train_policy(PolicyConfig(out=str(tmp_path / "full"), **options), progress=False)
     half = PolicyConfig(out=str(tmp_path / "half"), **options)
     assert train_policy(half, progress=False, stop_after_steps=2)["interrupted_at_step"] == 2

@@ -12,7 +12,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import TRAINING_GRADIENT
 from mjx_finger import constants as C
 from mjx_finger.model import ModelError, load_model
 from mjx_finger.sim import SimulationError, check_trajectory, rollout_c, rollout_jit, to_mjx
@@ -180,7 +179,7 @@ def test_a_diverging_simulation_is_reported_not_returned():
 def _train_cmd(out, reference, steps):
     return [sys.executable, "-m", "train", "custom", "--reference", str(reference), "--out", str(out),
             "--steps", str(steps), "--checkpoint-every", "1", "--tol", "0", "--no-video", "--quiet",
-            "--optimizer", "adam", "--gradient", TRAINING_GRADIENT,
+            "--optimizer", "adam",
             "--cache-dir", str(REPO / ".jax_cache" / "subprocess")]
 
 

@@ -225,7 +225,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     study (grasp at dt 20 ms, 4 Adam steps, so it stays cheap)."""
     import signal
 
-    from conftest import JAX_CACHE_DIR, TRAINING_GRADIENT
+    from conftest import JAX_CACHE_DIR
     from mjx_finger.train import loop
     from mjx_finger.train import study as S
 
@@ -233,7 +233,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     study_file.write_text(json.dumps({"name": "two", "variants": [
         {"name": "intact", "surgery": []}, {"name": "FS weak", "surgery": [{"op": "weaken", "tendon": "FS", "scale": 0.02}]}]}))
     options = dict(task="grasp", steps=4, dt_s=0.02, progress=False, optimizer="adam", vmap=False, checkpoint_every=1,
-                   cache_dir=JAX_CACHE_DIR, gradient=TRAINING_GRADIENT)
+                   cache_dir=JAX_CACHE_DIR)
     whole = S.run_study(S.load_study(study_file), tmp_path / "whole", **options)
 
     real_save, saves = loop.save_checkpoint, []

@@ -169,12 +169,11 @@ def test_inverse_kinematics_tracks_a_reachable_path():
 
 # --- the training loop (one small compiled run, reused) -----------------------------------
 def _config(out, reference, **kw):
-    from conftest import JAX_CACHE_DIR, TRAINING_GRADIENT
+    from conftest import JAX_CACHE_DIR
     from mjx_finger.train.loop import TrainConfig
 
     # the session's compilation cache: the runs below share one stored trace (train/traced.py)
-    options = dict(steps=4, video=False, cache_dir=JAX_CACHE_DIR, checkpoint_every=2, tol=0.0,
-                   gradient=TRAINING_GRADIENT)
+    options = dict(steps=4, video=False, cache_dir=JAX_CACHE_DIR, checkpoint_every=2, tol=0.0)
     options.update(kw)
     return TrainConfig(task="custom", out=str(out), reference=str(reference), **options)
 
@@ -210,6 +209,22 @@ def test_resume_continues_to_the_same_result(tmp_path, small_reference):
     a = json.loads((tmp_path / "full" / "losses.json").read_text())
     b = json.loads((tmp_path / "half" / "losses.json").read_text())
     assert a == b  # bit-identical losses, same seed and command
+
+
+def test_the_inline_gradient_trains_as_the_default_rule(tmp_path, small_reference):
+    """``--gradient inline`` (each step's Jacobians inside the rollout: half the compile, twice
+    the run time) is the default rule's gradient to rounding: four L-BFGS steps give the same
+    losses, and the run says which rule it used."""
+    from mjx_finger.train.loop import train
+
+    default = train(_config(tmp_path / "default", small_reference), progress=False)
+    inline = train(_config(tmp_path / "inline", small_reference, gradient="inline"), progress=False)
+    a = json.loads((tmp_path / "default" / "losses.json").read_text())
+    b = json.loads((tmp_path / "inline" / "losses.json").read_text())
+    assert len(a) == len(b) == 4 and b == pytest.approx(a, rel=1e-9)
+    assert inline["fingertip_rmse_m"] == pytest.approx(default["fingertip_rmse_m"], rel=1e-8)
+    saved = json.loads((tmp_path / "inline" / "config.json").read_text())
+    assert saved["gradient"] == "inline"
 
 
 def test_bad_training_options(tmp_path, small_reference):
