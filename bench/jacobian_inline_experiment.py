@@ -29,23 +29,28 @@ import gradient_iteration as G  # noqa: E402
 from mjx_finger.io_utils import write_json  # noqa: E402
 
 
-def measure(schedule: str, duration_s: float) -> dict:
-    m, target, ctrl, p = G.grasp_problem(fixed_tendons=True, duration_s=duration_s)
-    vg = jax.jit(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, schedule)))
+def trace_lower_compile(jitted, *args):
+    """``(compiled, trace_s, lower_s, compile_s)`` of ``jitted`` (a ``jax.jit``) at ``args``."""
     t0 = time.perf_counter()
-    traced = vg.trace(p)
+    traced = jitted.trace(*args)
     t1 = time.perf_counter()
     lowered = traced.lower()
     t2 = time.perf_counter()
     compiled = lowered.compile()
-    t3 = time.perf_counter()
+    return compiled, t1 - t0, t2 - t1, time.perf_counter() - t2
+
+
+def measure(schedule: str, duration_s: float) -> dict:
+    m, target, ctrl, p = G.grasp_problem(fixed_tendons=True, duration_s=duration_s)
+    vg = jax.jit(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, schedule)))
+    compiled, trace_s, lower_s, compile_s = trace_lower_compile(vg, p)
     loss, grad = compiled(p)
     times = []
     for _ in range(7):
         t0_run = time.perf_counter()
         jax.block_until_ready(compiled(p))
         times.append(time.perf_counter() - t0_run)
-    row = {"schedule": schedule, "trace_s": t1 - t0, "lower_s": t2 - t1, "compile_s": t3 - t2,
+    row = {"schedule": schedule, "trace_s": trace_s, "lower_s": lower_s, "compile_s": compile_s,
            "run_ms": 1e3 * float(np.median(times)), "loss": float(loss)}
     print(f"{schedule}: trace {row['trace_s']:.2f} s, lower {row['lower_s']:.2f} s, compile {row['compile_s']:.2f} s, "
           f"run {row['run_ms']:.1f} ms, loss {row['loss']!r}", flush=True)

@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 from jax import tree_util as tu  # noqa: E402
 
 import gradient_iteration as G  # noqa: E402
+from jacobian_inline_experiment import trace_lower_compile  # noqa: E402
 from mjx_finger import adjoint, sim  # noqa: E402
 
 
@@ -51,14 +52,8 @@ def main(mode: str) -> None:
         sim.scan_with_jacobian_vjp = lambda step, *a, **kw: plain(jax.jit(step), *a, **kw)
     m, target, ctrl, p = G.grasp_problem(fixed_tendons=True)
     vg = jax.jit(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, "jacobian")))
-    t0 = time.perf_counter()
-    traced = vg.trace(p)
-    t1 = time.perf_counter()
-    lowered = traced.lower()
-    t2 = time.perf_counter()
-    compiled = lowered.compile()
-    t3 = time.perf_counter()
-    print(f"{mode}: trace {t1 - t0:.2f} s, lower {t2 - t1:.2f} s, compile {t3 - t2:.2f} s", flush=True)
+    compiled, trace_s, lower_s, compile_s = trace_lower_compile(vg, p)
+    print(f"{mode}: trace {trace_s:.2f} s, lower {lower_s:.2f} s, compile {compile_s:.2f} s", flush=True)
     print("loss", float(compiled(p)[0]))
     times = []
     for _ in range(5):

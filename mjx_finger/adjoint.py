@@ -90,13 +90,14 @@ def without_dead_code(closed):
 SCHEDULES = ("batched", "inline")
 """When the adjoint rules take the step Jacobians.  ``"batched"``: after the forward scan,
 for all stored states at once (``lax.map`` over chunks of steps, ``vmap`` inside), one pass
-per tangent group: vectorised, the faster to run on the CPU (the trainer's 1 s grasp: 93
+per tangent group: vectorised, the faster to run on the CPU (the trainer's 1 s grasp: 71
 ms), but the program holds the step three times (the forward scan and two tangent passes).
 ``"inline"``: inside the forward scan, one ``jacfwd`` pass per step whose primal is the
-step itself: the step once in the program (trace 11.7 -> 4.3 s, XLA compile 23.4 -> 11.3
-s), 2.2x the run time (209 ms), the same gradient to rounding (4e-16 relative;
-``bench/jacobian_inline_experiment.py``, ``docs/benchmarks.md``).  For short runs, where
-compiling is most of the time."""
+step itself: the step once in the program (the 1 s grasp's value and gradient: trace
+10.3-11.7 -> 4.3-5.0 s, XLA compile 23.4-27.6 -> 10.1-11.3 s), 1.5-2.2x the run time
+(per-operation overhead is no longer shared by 64 steps), the same gradient to rounding
+(4e-16 relative; ``bench/jacobian_inline_experiment.py``, ``docs/benchmarks.md``, stop 38).
+For short runs, where compiling is most of the time."""
 
 
 def scan_with_jacobian_vjp(step: Callable, args, carry0, us, ks, chunk: int | None = None,

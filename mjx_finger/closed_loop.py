@@ -24,8 +24,8 @@ from mujoco import mjx
 from mjx_finger import constants as C
 from mjx_finger.adjoint import scan_closed_loop_with_jacobian_vjp
 from mjx_finger.policy import TrackingPolicy
-from mjx_finger.sim import (GRADIENTS, FingerIds, SimulationError, rollout_c, step_and_sample, tangent_groups,
-                            trajectory_from_samples)
+from mjx_finger.sim import (GRADIENTS, JACOBIAN_SCHEDULES, FingerIds, SimulationError, rollout_c, step_and_sample,
+                            tangent_groups, trajectory_from_samples)
 
 
 def rollout_policy(mx: mjx.Model, policy: TrackingPolicy, params, reference_xz_m, qpos0=None, qvel0=None,
@@ -62,11 +62,11 @@ def rollout_policy(mx: mjx.Model, policy: TrackingPolicy, params, reference_xz_m
 
     carry0 = (qpos0, qvel0, d0.qacc_warmstart)
     h0 = policy.initial_state()
-    if gradient in ("jacobian", "inline"):
+    if gradient in JACOBIAN_SCHEDULES:
         samples, _ = scan_closed_loop_with_jacobian_vjp(phys_step, policy_step, (mx, d0), params, carry0, h0,
                                                         windows, push, chunk=jacobian_chunk,
                                                         tangent_groups=tangent_groups(len(carry0)),
-                                                        schedule="inline" if gradient == "inline" else "batched")
+                                                        schedule=JACOBIAN_SCHEDULES[gradient])
     else:
         def body(state, inp):
             carry, h = state

@@ -138,6 +138,10 @@ than reverse mode for the 1 s grasp (134 vs 578 ms) and also the faster one in b
 rule with each step's Jacobians taken inside the forward pass, ``adjoint.SCHEDULES``:
 about half the trace and compile time, about twice the run time; for short runs)."""
 
+JACOBIAN_SCHEDULES = {"jacobian": "batched", "inline": "inline"}
+"""The gradient rules that run the adjoint recursion and the Jacobian schedule of each
+(``adjoint.SCHEDULES``)."""
+
 JACOBIAN_STEPS_PER_BATCH = 1024
 """With ``gradient="jacobian"`` under ``vmap`` over ``N`` rollouts, each vectorised Jacobian
 batch holds ``N x jacobian_chunk`` steps; XLA:CPU was seen to hang (all threads parked)
@@ -210,10 +214,10 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
         carry0 = carry0 + (d0.ten_length, d0.ten_length)
     ks = jnp.arange(n)
     args = (mx, reflex, d0)  # the step's constants (no gradient to them with "jacobian")
-    if gradient in ("jacobian", "inline"):
+    if gradient in JACOBIAN_SCHEDULES:
         samples = scan_with_jacobian_vjp(step, args, carry0, forces_n, ks, chunk=jacobian_chunk,
                                          tangent_groups=tangent_groups(len(carry0)),
-                                         schedule="inline" if gradient == "inline" else "batched")
+                                         schedule=JACOBIAN_SCHEDULES[gradient])
     else:
         samples = jax.lax.scan(lambda c, x: step(args, c, *x), carry0, (forces_n, ks))[1]
     return trajectory_from_samples(mx, ids, samples)
