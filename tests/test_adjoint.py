@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_finger.adjoint import scan_with_jacobian_vjp, trace_once, without_dead_code
+from mjx_finger.adjoint import scan_closed_loop_with_jacobian_vjp, scan_with_jacobian_vjp, trace_once, without_dead_code
 
 
 def _step(args, carry, u, k):
@@ -42,6 +42,46 @@ def test_grouped_jacobian_rule_equals_reverse_mode(groups, schedule):
     for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(got)):
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
     assert float(jnp.max(jnp.abs(ref[0]))) > 0
+
+
+def _policy_step(theta, carry, h, x):
+    """A small recurrent controller: the step's input from the carry, its state ``h`` and ``x``."""
+    obs = jnp.concatenate([carry[0], carry[1], h, x])
+    u = jnp.tanh(theta["w"] @ obs + theta["b"])
+    return u, 0.5 * h + 0.3 * jnp.sin(u[:2]), (jnp.sum(u ** 2),)
+
+
+@pytest.mark.parametrize("schedule", ["batched", "inline"])
+def test_closed_loop_rule_equals_reverse_mode(schedule):
+    """The closed-loop rule (physics Jacobians by either schedule, the policy's VJP per step):
+    the gradient w.r.t. the policy's parameters, the initial carry and its state is reverse
+    mode's through the same loop."""
+    rng = np.random.default_rng(3)
+    n, args = 9, (jnp.array(0.7),)
+    xs, ks = jnp.asarray(rng.normal(size=(n, 2))), jnp.arange(n)
+    theta = {"w": jnp.asarray(0.5 * rng.normal(size=(4, 8))), "b": jnp.asarray(0.1 * rng.normal(size=4))}
+    carry0 = (jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=2)), jnp.asarray(rng.normal(size=1)))
+    h0 = jnp.asarray(rng.normal(size=2))
+
+    def loss(theta, carry0, h0, rule):
+        if rule == "reverse":
+            def body(state, inp):
+                c, h = state
+                u, h2, p = _policy_step(theta, c, h, inp[0])
+                c2, s = _step(args, c, u, inp[1])
+                return (c2, h2), (s, p)
+
+            samples = jax.lax.scan(body, (carry0, h0), (xs, ks))[1]
+        else:
+            samples = scan_closed_loop_with_jacobian_vjp(_step, _policy_step, args, theta, carry0, h0, xs, ks,
+                                                         chunk=4, tangent_groups=((0,), (1, 2, 3)), schedule=rule)
+        return sum(jnp.sum(jnp.sin(s) ** 2) for s in jax.tree_util.tree_leaves(samples))
+
+    ref = jax.grad(loss, argnums=(0, 1, 2))(theta, carry0, h0, "reverse")
+    got = jax.grad(loss, argnums=(0, 1, 2))(theta, carry0, h0, schedule)
+    for a, b in zip(jax.tree_util.tree_leaves(ref), jax.tree_util.tree_leaves(got)):
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)
+    assert float(jnp.max(jnp.abs(ref[0]["w"]))) > 0
 
 
 def test_an_unknown_schedule_is_refused():

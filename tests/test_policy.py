@@ -56,8 +56,8 @@ def test_network_is_the_same_in_numpy_and_jax(small_policy):
 
 def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(small_policy, fixed_model):
     """The MJX closed loop equals the C one step for step, and the ``jacobian`` rule's gradient
-    (physics Jacobians in forward mode, the policy's VJP per step) is the slope of the loss;
-    the ``inline`` schedule (the Jacobians inside the rollout) gives the same gradient."""
+    (physics Jacobians in forward mode, the policy's VJP per step) is the slope of the loss
+    (its ``inline`` schedule against reverse mode: ``tests/test_adjoint.py``)."""
     from mjx_finger.closed_loop import rollout_policy, rollout_policy_c
     from mjx_finger.sim import to_mjx
 
@@ -84,8 +84,6 @@ def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(s
     fd = [(float(f_value(flat + e * v)) - float(f_value(flat - e * v))) / (2 * e) for e in (1e-5, 1e-6)]
     assert abs(fd[0] - fd[1]) <= 1e-4 * abs(fd[1])  # smooth along v
     assert float(grad @ v) == pytest.approx(fd[1], rel=1e-5)  # measured ~3e-8 relative (150 steps, scratch)
-    inline = jax.grad(lambda f: loss(f, "inline")[0])(flat)
-    np.testing.assert_allclose(np.asarray(inline), np.asarray(grad), rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(grad))))
 
 
 def test_movements_are_reachable_reproducible_and_held_out_apart(fixed_model):
