@@ -8,6 +8,8 @@
 #   bash scripts/gpu_run.sh second   # policy training throughput (batch 512 and 16); K = 512
 #   bash scripts/gpu_run.sh posture  # the policy trained on the mixed movement distribution
 #   bash scripts/gpu_run.sh rows     # the neural controller's compile and s per step (ROW_TASKS, ROW_STEPS)
+#   bash scripts/gpu_run.sh start    # the start-up on the machine's JAX: the dead-code pass, a second run's
+#                                    # preloaded program, --gradient inline, the two Jacobian schedules
 #   bash scripts/gpu_run.sh continue # more policy-gradient steps from a policy folder (INIT_POLICY;
 #                                    # SEED, POLICY_BUDGET, POLICY_LR, POLICY_ARGS: more train-policy options)
 #
@@ -122,6 +124,32 @@ rows)  # GPU time of the neural controller's table rows (docs/controllers.md): c
       --stall-rtol 0 --no-video --cache-dir "" --out "/tmp/rows_$task" --quiet
     cp "/tmp/rows_$task/metrics.json" "$OUT/rows_${task}_metrics.json" 2>/dev/null
   done
+  ;;
+start)
+  python3 - <<'PY'
+import inspect, jax, jax.numpy as jnp
+from jax._src.interpreters.partial_eval import dce_jaxpr
+from mjx_finger.adjoint import without_dead_code
+print("jax", jax.__version__, "dce_jaxpr", inspect.signature(dce_jaxpr), jax.devices())
+def step(x, y):
+    _ = jnp.exp(jnp.sin(x) @ jnp.cos(y))  # dead
+    return x * 2.0, jnp.tanh(y).sum()
+c = jax.make_jaxpr(step)(jnp.arange(3.0), jnp.ones(3))
+print("equations", len(c.jaxpr.eqns), "->", len(without_dead_code(c).jaxpr.eqns))
+t = [i * 0.01 for i in range(16)]
+open("/tmp/flex.csv", "w").write("time,mcp,pip,dip\n" + "".join(f"{x},{20*x/0.15},{30*x/0.15},{10*x/0.15}\n" for x in t))
+PY
+  rm -rf /tmp/cc_start /tmp/cc_start_inline
+  for run in 1 2 inline; do
+    rule=jacobian; cache=/tmp/cc_start
+    [ $run = inline ] && rule=inline && cache=/tmp/cc_start_inline
+    s=$(date +%s.%N)
+    timeout 150 python3 -m train custom --reference /tmp/flex.csv --steps 2 --tol 0 --no-video --quiet \
+      --gradient $rule --cache-dir $cache --out /tmp/start_$run >/dev/null 2>&1
+    echo "run $run ($rule): wall $(python3 -c "import time; print(round(time.time() - $s, 1))") s"
+    python3 -c "import json; m = json.load(open('/tmp/start_$run/metrics.json')); print({k: m.get(k) for k in ('trace_cache', 'program_preloaded', 'compile_s', 'final_loss')})"
+  done
+  timeout 200 python3 bench/jacobian_inline_experiment.py --json "$OUT/jacobian_schedules_gpu.json"
   ;;
 smoke) ;;
 *) echo "unknown stage $stage"; exit 2 ;;
