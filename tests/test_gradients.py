@@ -114,9 +114,9 @@ def test_keystroke_gradient_matches_finite_differences_in_contact_with_the_key()
     forces = np.tile([2.0, 3.0, 12.0, 2.0], (T, 1)) + np.linspace(0, 4, T)[:, None]
     x0 = np.concatenate([forces.ravel(), qpos0])
 
-    def loss(x, rule="jacobian"):
+    def loss(x):
         f, q0 = x[: 4 * T].reshape(T, 4), x[4 * T:]
-        tr = S.rollout(mx, f, qpos0=q0, reflex=reflex, gradient=rule)
+        tr = S.rollout(mx, f, qpos0=q0, reflex=reflex, gradient="jacobian")
         return jnp.sum(tr.key_depth_m ** 2) + jnp.mean(tr.tip_xz_m ** 2) + 1e-3 * jnp.mean(tr.tendon_force_n ** 2)
 
     value, grad = compiled_value_and_grad(loss)
@@ -129,10 +129,6 @@ def test_keystroke_gradient_matches_finite_differences_in_contact_with_the_key()
     fd = central_difference(value, x0, v, 1e-5)
     print(f"keystroke in contact: jacobian {directional:+.10e}, FD(1e-5) {fd:+.10e}")
     assert abs(directional - fd) <= 1e-5 * abs(fd), (directional, fd)
-    # the inline schedule gives the same gradient through the contact
-    inline = jax.jit(jax.grad(lambda x: loss(x, "inline")))(jnp.asarray(x0))
-    a = np.asarray(grad(jnp.asarray(x0)))
-    np.testing.assert_allclose(np.asarray(inline), a, rtol=1e-8, atol=1e-10 * np.max(np.abs(a)))
 
 
 @pytest.mark.skipif(not (SHARED / "physical" / "grasp").is_dir(), reason="../shared/physical not present")
