@@ -233,3 +233,43 @@ def test_a_preload_of_a_broken_artefact_fails_quietly_and_the_run_goes_on(tmp_pa
         result = again(*args)
     np.testing.assert_array_equal(result[2], jax.jit(step)(*args)[2])
     assert not again.preloaded
+
+
+ONE_EXECUTABLE = r"""
+import json, sys
+import jax, jax.numpy as jnp
+import mjx_finger
+from mjx_finger.train.traced import LazyCachedJit
+jax.config.update("jax_compilation_cache_dir", sys.argv[1] + "/xla")
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+events = []
+jax.monitoring.register_event_listener(lambda name, **kw: events.append(name))
+
+def f(x, y):
+    return jnp.sin(x) @ y
+
+args = (jnp.ones((3, 3)), jnp.ones(3))
+first = LazyCachedJit(f, name="toy", description={}, cache_dir=sys.argv[1])
+first.prefetch(*args)
+first(*args)
+events.clear()
+second = LazyCachedJit(f, name="toy", description={}, cache_dir=sys.argv[1])
+second(*args)  # no prefetch: a stand-in update in a test, the study's and the policy's steps
+print(json.dumps({name: events.count("/jax/compilation_cache/" + name) for name in ("cache_hits", "cache_misses")}))
+"""
+
+
+def test_a_first_call_without_prefetch_runs_the_prefetched_programs_executable(tmp_path):
+    """A stored trace has one executable, whether its first call was prefetched or not: the
+    second object's call is served by the compilation cache entry the first one's prefetch
+    wrote.  (It once lowered from the committed arguments instead, a program with other
+    sharding annotations: a killed-and-resumed run's stand-in update compiled the trainer's
+    step a second time, 13.6 s of the suite.)"""
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", ONE_EXECUTABLE, str(tmp_path)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"cache_hits": 1, "cache_misses": 0}

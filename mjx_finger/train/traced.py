@@ -205,7 +205,11 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
     def compile_now():
         """Fetch the executable for the example arguments' shapes now (XLA compiles it, or
         reads it from the compilation cache), so that the first call only runs it.  For
-        arguments on one device; with a split batch the first call compiles, as before."""
+        arguments on one device; with a split batch the first call compiles, as before.
+        The first call on one device fetches it this way too, whether or not this ran: one
+        stored trace, one executable (lowered from the shapes alone; lowering from the
+        committed arguments instead gives a program with other sharding annotations, which
+        the compilation cache keys apart and XLA compiles again)."""
         nonlocal compiled
         if not sharded and compiled is None:
             compiled = call_flat.lower(*specs).compile()
@@ -218,6 +222,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
         xs = [jnp.asarray(x, dtype=d) for x, d in zip(xs, dtypes)]
         # one device: everything on it; a split batch keeps its shardings, the rest replicated
         xs = _place_beside(xs, replicated) if sharded else _committed(xs)
+        compile_now()  # one device: the executable of the shapes (a no-op once fetched)
         run = call_flat if compiled is None else compiled  # (the trace fixes the shapes: both take the same)
         return jax.tree_util.tree_unflatten(out_tree, run(*xs))
 
