@@ -1,11 +1,14 @@
 """The adjoint rule's two Jacobian schedules on the trainer's default gradient (the 1 s grasp,
 CTRNN, 1 ms, fixed tendons): ``jacobian`` (batched: the Jacobians for all stored states after
-the forward scan) and ``inline`` (inside the forward scan, ``mjx_finger.adjoint.SCHEDULES``).
+the forward scan) and ``inline`` (inside the forward scan, ``mjx_finger.adjoint.SCHEDULES``);
+``jacobian_one_pass``, an experiment: the batched schedule with one forward-mode pass over all
+tangents instead of the two groups of ``sim.tangent_groups`` (one copy of the step fewer in the
+program).
 Prints trace / lower / compile seconds of the value and gradient, its run time (median of 7)
 and, for the second schedule run, the gradient's largest difference from the first, relative
 to its largest entry; ``--json`` writes them.
 
-    python bench/jacobian_inline_experiment.py [--schedules jacobian,inline] [--duration-s 1.0]
+    python bench/jacobian_inline_experiment.py [--schedules jacobian,inline,jacobian_one_pass] [--duration-s 1.0]
         [--json bench/results/NAME.json]
 
 XLA's backend at -O0 (what the test suite compiles with): ``XLA_FLAGS=--xla_backend_optimization_level=0``.
@@ -41,9 +44,18 @@ def trace_lower_compile(jitted, *args):
 
 
 def measure(schedule: str, duration_s: float) -> dict:
+    from mjx_finger import sim
+
     m, target, ctrl, p = G.grasp_problem(fixed_tendons=True, duration_s=duration_s)
-    vg = jax.jit(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, schedule)))
-    compiled, trace_s, lower_s, compile_s = trace_lower_compile(vg, p)
+    one_pass = schedule == "jacobian_one_pass"
+    vg = jax.jit(jax.value_and_grad(G.mjx_loss_fn(m, target, ctrl, "jacobian" if one_pass else schedule)))
+    groups = sim.tangent_groups
+    if one_pass:  # the rollout asks for its groups while it is traced: one pass, every tangent
+        sim.tangent_groups = lambda n_carry: None
+    try:
+        compiled, trace_s, lower_s, compile_s = trace_lower_compile(vg, p)
+    finally:
+        sim.tangent_groups = groups
     loss, grad = compiled(p)
     times = []
     for _ in range(7):

@@ -55,7 +55,15 @@ if _dir:
 PLUGIN = '''
 import os, time
 
+_LOGGING = [True]
+
+def pytest_configure(config):
+    # under pytest-xdist the controller sees every worker's tests too: only the workers log
+    _LOGGING[0] = hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None)
+
 def _note(kind, nodeid):
+    if not _LOGGING[0]:
+        return
     with open(os.path.join(os.environ["SUITE_PROFILE_DIR"], f"tests_{os.getpid()}.txt"), "a") as f:
         f.write(f"{kind} {time.time()} {nodeid}\\n")
 
