@@ -113,6 +113,13 @@ def _gl_context_class(backend: str):
 def _probe(backend: str) -> type:
     os.environ["MUJOCO_GL"] = backend  # MuJoCo's GL function loader reads it
     cls = _gl_context_class(backend)
+    if backend == "osmesa":
+        from OpenGL import osmesa
+
+        # without libOSMesa the context's constructor fails half-way and its destructor then
+        # prints an "Exception ignored" traceback: fail before building one
+        if not bool(osmesa.OSMesaCreateContextExt):
+            raise OSError("libOSMesa not found (OSMesaCreateContextExt is not available)")
     ctx = cls(16, 16)
     try:
         ctx.make_current()

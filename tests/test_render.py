@@ -160,6 +160,37 @@ def test_default_falls_back_to_osmesa_without_egl():
     assert res["backend"] == "osmesa" and res["std"] > 5, res
 
 
+_NO_OSMESA = """
+import os
+os.environ["PYOPENGL_PLATFORM"] = "osmesa"
+from OpenGL import error, osmesa
+
+class Missing:  # what PyOpenGL binds when the library is not there
+    def __bool__(self):
+        return False
+
+    def __call__(self, *args):
+        raise error.NullFunctionError("OSMesaCreateContextExt is not available")
+
+osmesa.OSMesaCreateContextExt = Missing()
+from mjx_finger import render
+print(render.gl_backend())
+"""
+
+
+def test_a_missing_osmesa_library_prints_no_traceback():
+    """MUJOCO_GL=osmesa without libOSMesa (its entry point missing, as PyOpenGL reports it): the
+    probe fails cleanly and falls back to EGL, with no "Exception ignored" traceback from a
+    half-built context (what a GPU machine without the library printed)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env.update(MUJOCO_GL="osmesa", JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", _NO_OSMESA], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "egl"
+    assert "MUJOCO_GL=osmesa does not work here (OSError: libOSMesa not found" in out.stderr, out.stderr
+    assert "Exception ignored" not in out.stderr and "Traceback" not in out.stderr, out.stderr
+
+
 def test_bogus_backend_subprocess():
     out = _probe({"MUJOCO_GL": "bogus"})
     assert out.returncode != 0
