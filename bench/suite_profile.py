@@ -50,6 +50,8 @@ if _dir:
         jax.monitoring.register_event_duration_secs_listener(_record)
     except Exception:  # a process without JAX logs nothing
         pass
+    import atexit
+    atexit.register(_log.close)
 '''
 
 PLUGIN = '''
