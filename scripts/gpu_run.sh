@@ -32,6 +32,13 @@ exec > >(tee "$OUT/$stage.log") 2>&1
 nvidia-smi -L
 python3 -c "import jax, jaxlib, mujoco; from mujoco import mjx; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, 'mujoco', mujoco.__version__, jax.devices())"
 
+write_flex_csv() {  # the tests' 0.15 s reference (tests/conftest.py: small_reference) at path $1
+  python3 -c "
+import numpy as np
+t = np.linspace(0, 0.15, 16)
+open('$1', 'w').write('time,mcp,pip,dip\n' + ''.join(f'{ti},{20*ti/0.15},{30*ti/0.15},{10*ti/0.15}\n' for ti in t))"
+}
+
 case $stage in
 first|smoke)
   echo "== smoke: the wheel, installed outside the repo, used from another folder"
@@ -41,11 +48,7 @@ first|smoke)
   (
     cd /tmp/elsewhere
     export PYTHONPATH=/tmp/pkg:/tmp/site
-    printf 'time,mcp,pip,dip\n' > flex.csv
-    python3 -c "
-import numpy as np
-t = np.linspace(0, 0.15, 16)
-open('flex.csv', 'a').write(''.join(f'{ti},{20*ti/0.15},{30*ti/0.15},{10*ti/0.15}\n' for ti in t))"
+    write_flex_csv flex.csv
     t0=$(date +%s.%N)
     timeout 50 python3 -c "
 import time, numpy as np, jax, mjx_finger
@@ -136,9 +139,8 @@ def step(x, y):
     return x * 2.0, jnp.tanh(y).sum()
 c = jax.make_jaxpr(step)(jnp.arange(3.0), jnp.ones(3))
 print("equations", len(c.jaxpr.eqns), "->", len(without_dead_code(c).jaxpr.eqns))
-t = [i * 0.01 for i in range(16)]
-open("/tmp/flex.csv", "w").write("time,mcp,pip,dip\n" + "".join(f"{x},{20*x/0.15},{30*x/0.15},{10*x/0.15}\n" for x in t))
 PY
+  write_flex_csv /tmp/flex.csv
   rm -rf /tmp/cc_start /tmp/cc_start_inline
   for run in 1 2 inline; do
     rule=jacobian; cache=/tmp/cc_start
