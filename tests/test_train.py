@@ -178,11 +178,17 @@ def _config(out, reference, **kw):
     return TrainConfig(task="custom", out=str(out), reference=str(reference), **options)
 
 
-def test_training_writes_every_result_and_improves(tmp_path, small_reference):
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory, small_reference):
+    """One 4-step L-BFGS run with the default options: ``(metrics, out)`` (its folder)."""
     from mjx_finger.train.loop import train
 
-    metrics = train(_config(tmp_path / "run", small_reference), progress=False)
-    out = tmp_path / "run"
+    out = tmp_path_factory.mktemp("default") / "run"
+    return train(_config(out, small_reference), progress=False), out
+
+
+def test_training_writes_every_result_and_improves(default_run):
+    metrics, out = default_run
     for name in ("metrics.json", "params.npz", "trajectory.npz", "loss.png", "forces.png", "trajectory.png",
                  "config.json", "checkpoint.npz", "checkpoint.json"):
         assert (out / name).stat().st_size > 0, name
@@ -211,15 +217,15 @@ def test_resume_continues_to_the_same_result(tmp_path, small_reference):
     assert a == b  # bit-identical losses, same seed and command
 
 
-def test_the_inline_gradient_trains_as_the_default_rule(tmp_path, small_reference):
+def test_the_inline_gradient_trains_as_the_default_rule(tmp_path, small_reference, default_run):
     """``--gradient inline`` (each step's Jacobians inside the rollout: half the compile, twice
     the run time) is the default rule's gradient to rounding: four L-BFGS steps give the same
     losses, and the run says which rule it used."""
     from mjx_finger.train.loop import train
 
-    default = train(_config(tmp_path / "default", small_reference), progress=False)
+    default, default_out = default_run
     inline = train(_config(tmp_path / "inline", small_reference, gradient="inline"), progress=False)
-    a = json.loads((tmp_path / "default" / "losses.json").read_text())
+    a = json.loads((default_out / "losses.json").read_text())
     b = json.loads((tmp_path / "inline" / "losses.json").read_text())
     assert len(a) == len(b) == 4 and b == pytest.approx(a, rel=1e-9)
     assert inline["fingertip_rmse_m"] == pytest.approx(default["fingertip_rmse_m"], rel=1e-8)
