@@ -3,7 +3,7 @@
     python bench/key_bound_table.py [studies/keystroke_surgery.json] [--dt 0.002]
                                     [--trained RUN/study.json] [--json OUT.json]
 
-For each variant (``mjx_finger.key_bound``): the largest downward key force the four
+For each variant (``mjx_finger.press.bound``): the largest downward key force the four
 tendons can hold at the intact keystroke's pressed posture (with the key's friction, and
 with the normal force alone), the largest over every posture that presses the key to the
 bottom (a grid of contact points x distal angles), and the force the key needs (its spring
@@ -24,7 +24,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 
 def main(argv=None) -> int:
     from mjx_finger.io_utils import write_json
-    from mjx_finger.key_bound import evidence_verdict, variant_bounds
+    from mjx_finger.press.bound import evidence_verdict, variant_bounds
     from mjx_finger.train.study import StudyError, load_study, resolve_start_postures
 
     p = argparse.ArgumentParser(prog="python bench/key_bound_table.py", description=__doc__.split("\n\n")[0])
@@ -59,6 +59,8 @@ def main(argv=None) -> int:
         b = variant_bounds(v["surgery"], dt_s=args.dt)
         row = {"variant": v["name"], **b}
         def fmt(force_n, feasible=True, capped=False):
+            if force_n is None:
+                return "outside its joint ranges"
             return "0 (none)" if not feasible else f">= {force_n:.0f} (locked)" if capped else f"{force_n:.2f}"
 
         posture = ", ".join(f"{a:.0f}" for a in b["key_bound_best_posture_deg"])

@@ -41,6 +41,51 @@ def write_json(path, obj) -> None:
         tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
+def write_text(path, text: str) -> None:
+    """Write ``text``, atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def sha256_file(path) -> str:
+    """The hex sha256 of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def provenance(command: str | None = None) -> dict:
+    """What a results file records about how it was made: the command, the package's git commit
+    (and whether the tree had uncommitted changes; None outside a checkout), the machine and the
+    versions of the libraries that shape the numbers."""
+    import platform
+    import subprocess
+
+    import mujoco
+    import numpy
+    import scipy
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+
+    def git(*args):
+        try:
+            res = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return res.stdout.strip() if res.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    return {"command": command, "commit": commit, "dirty": None if status is None else bool(status),
+            "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                        "cpu_count": os.cpu_count(), "python": platform.python_version()},
+            "versions": {"mujoco": mujoco.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__}}
+
+
 DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"
 """Where every command keeps JAX's persistent compilation cache unless told otherwise."""
 

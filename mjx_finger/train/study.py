@@ -9,7 +9,7 @@ which tendons do the work:
 * ``DIR/<variant>/``: each variant's training run (metrics.json, plots, video with ``--video``);
 * ``DIR/study.md`` and ``DIR/study.csv``: one row per variant: success (the key reached
   its full stroke), key depth, final loss, peak force and force share per tendon
-  while the key is pressed, the static key-force bound (``mjx_finger.key_bound``: the
+  while the key is pressed, the static key-force bound (``mjx_finger.press.bound``: the
   largest key force the tendons can hold at the bottom of the stroke, in the intact
   pressed posture and in the best pressing posture) and the verdict it gives: presses
   (training reached the full press), cannot (the best bound is below the key's 10 N),
@@ -275,7 +275,7 @@ def run_study(study: dict, out, *, task: str = "keystroke", steps: int | None = 
     from mjx_finger.tasks import uses_piano_key
 
     if uses_piano_key(task):  # the static bound: "cannot" only when no posture can hold the key down
-        from mjx_finger.key_bound import evidence_verdict, variant_bounds
+        from mjx_finger.press.bound import evidence_verdict, variant_bounds
 
         for v, r in zip(variants, rows):
             r.update(variant_bounds(v["surgery"], dt_s=dt_used))
@@ -316,6 +316,15 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
 
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0].split(": ", 1)[1])
     ap.add_argument("study_file", help="JSON (or YAML, with PyYAML) study file: {name, variants: [{name, surgery}]}")
+    ap.add_argument("--mode", choices=["press", "like-before"], default="press",
+                    help="press (default): can each variant press the key at all, in any posture? -- a verdict per "
+                         "variant (presses / cannot / undecided) with replayable evidence; like-before: retrain each "
+                         "variant toward the intact finger's movement (can it press *like before*?)")
+    ap.add_argument("--no-video", dest="press_video", action="store_false",
+                    help="press mode: no video per variant")
+    ap.add_argument("--time-budget", type=float, default=None,
+                    help="press mode: most seconds of search per variant (default: "
+                         "mjx_finger.press.search.SearchConfig's)")
     ap.add_argument("--task", help=f"one of {', '.join(TASKS)} (default: the study's, else keystroke)")
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--steps", type=int,
@@ -351,11 +360,14 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     ap.add_argument("--cache-dir", help="JAX compilation cache folder ('' disables; default: the trainer's)")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args(argv)
+    args.argv = argv
     try:
         study = load_study(args.study_file)
     except (StudyError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    if args.mode == "press":
+        return _main_press(args, study)
     task = args.task or study.get("task") or "keystroke"
     if task not in TASKS:
         print(f"error: unknown task {task!r}; choose one of {', '.join(TASKS)}", file=sys.stderr)
@@ -379,6 +391,36 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
         print(f"error: video not written for {'; '.join(f'{k} ({v})' for k, v in result['videos_failed'].items())}; "
               "every other result is written. Leave out --video to run without videos", file=sys.stderr)
         return loop.VIDEO_FAILED_EXIT_CODE
+    return 0
+
+
+def _main_press(args, study: dict) -> int:
+    from mjx_finger.press import search
+    from mjx_finger.press.study import PressStudyConfig, run_press_study
+
+    if (args.task or study.get("task") or "keystroke") != "keystroke":
+        print("error: --mode press decides the piano keystroke; use --mode like-before for other tasks",
+              file=sys.stderr)
+        return 2
+    search_config = search.SearchConfig()
+    if args.time_budget is not None:
+        if not args.time_budget > 0:
+            print(f"error: --time-budget must be > 0 s, got {args.time_budget}", file=sys.stderr)
+            return 2
+        search_config = dataclasses.replace(search_config, time_budget_s=args.time_budget)
+    try:  # "at_deg": "start" is the keystroke's start posture, where every variant starts from
+        resolve_start_postures(study["variants"], "keystroke", study.get("dt_s"))
+    except (StudyError, ModelError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    config = PressStudyConfig(search_config=search_config, video=args.press_video, resume=args.resume)
+    say = None if args.quiet else (lambda s: print(s, flush=True))
+    result = run_press_study(study, args.out, config, progress_fn=say,
+                             command=" ".join(["python -m train.study", *(sys.argv[1:] if args.argv is None else args.argv)]))
+    print((pathlib.Path(args.out) / "report.md").read_text())
+    decided = sum(r["verdict"] != "undecided" for r in result["variants"])
+    print(f"{decided} of {len(result['variants'])} variants decided in {result['wall_s']:.0f} s; results in "
+          f"{args.out}: verdicts.json, report.md, force_shares.png, one folder per variant")
     return 0
 
 

@@ -1,7 +1,7 @@
 """The study's report: each variant's numbers and verdict, the tables and the force-share plot.
 
 Used by ``train.study``; the verdict's evidence (the key-force bound) comes from
-``mjx_finger.key_bound``.
+``mjx_finger.press.bound``.
 """
 
 from __future__ import annotations
@@ -123,13 +123,14 @@ def verdict(row: dict, ref: dict | None) -> str:
     elif row.get("evidence") is not None:  # the static bound decides between cannot and not found
         needed, at, best = row["key_needed_n"], row["key_bound_n"], row["key_bound_best_n"]
         posture = ", ".join(f"{a:.0f}" for a in row["key_bound_best_posture_deg"])
+        at_txt = "outside this finger's joint ranges" if at is None else f"{at:.1f} N"
         if row["evidence"] == "cannot":
             text = (f"cannot press: the tendons can hold at most {best:.1f} N on the key at the bottom of its "
-                    f"stroke in any pressing posture (needs {needed:.0f} N; {at:.1f} N in the intact pressed "
-                    f"posture); trained: {depth}")
+                    f"stroke in any pressing posture (needs {needed:.0f} N; the intact pressed posture: "
+                    f"{at_txt}); trained: {depth}")
         else:
-            where = (f"in the intact pressed posture ({at:.1f} N)" if at >= needed else
-                     f"not in the intact pressed posture ({at:.1f} N) but in another (MCP, PIP, DIP {posture} deg)")
+            where = (f"in the intact pressed posture ({at_txt})" if at is not None and at >= needed else
+                     f"not in the intact pressed posture ({at_txt}) but in another (MCP, PIP, DIP {posture} deg)")
             text = (f"not found: the bound allows {best:.1f} N >= {needed:.0f} N {where}, and "
                     f"{row['steps']} optimiser steps reached {depth}")
         if sat:
@@ -208,14 +209,15 @@ def write_table(rows: list[dict], study: dict, out: pathlib.Path) -> None:
         full = "-" if r["time_to_full_press_s"] is None else f"{r['time_to_full_press_s']:.2f}"
         lines.append(f"| {r['name']} | {r['description']} | {'yes' if r['success'] else 'no'} | "
                      f"{_mm(r['key_depth_max_m'])} | {full} | {r['final_loss']:.3g} | {peaks} | {shares} |"
-                     + (f" {r['key_bound_n']:.1f} | {r['key_bound_best_n']:.1f} | {r['evidence']} |"
+                     + (f" {'-' if r['key_bound_n'] is None else format(r['key_bound_n'], '.1f')} | "
+                        f"{r['key_bound_best_n']:.1f} | {r['evidence']} |"
                         if bounds and r.get("evidence") is not None else " - | - | - |" if bounds else ""))
     lines += ["", "Peak forces in **bold** are saturated (>= 97% of the tendon's maximum; `/20` marks a "
               "lowered maximum)."]
     if bounds:
         lines += ["", "Key bound = the largest key force the tendons can hold, statically, at the intact "
                   "keystroke's pressed posture; best bound = the largest over every posture that presses the key "
-                  "to the bottom (`mjx_finger.key_bound`, a linear programme over the four tensions).  Verdict: "
+                  "to the bottom (`mjx_finger.press.bound`, a linear programme over the four tensions).  Verdict: "
                   "presses (training reached the full press), cannot (best bound < the key's "
                   f"{rows[0].get('key_needed_n') or 10:.0f} N at full stroke), not found (the bound allows it, "
                   "training did not get there)."]

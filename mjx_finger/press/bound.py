@@ -224,7 +224,46 @@ def key_force_bound(m: mujoco.MjModel, q_rad, *, friction: float | None = None,
                     x[6:6 + n_eq].copy(), np.asarray(limit_torques, dtype=float), residual, mu, float(cap_n))
 
 
-def _ik(lengths, tip_xz_m, phi, elbow):
+def tensions_for_key_force(m: mujoco.MjModel, q_rad, force_n: float, *, friction_weight: float = 0.0,
+                           limit_tol_rad: float = 1e-4) -> np.ndarray | None:
+    """Tensions ``[nu]`` (N) that hold posture ``q_rad`` pressing the key with ``force_n`` (N),
+    each as far below its maximum as possible (the smallest largest fraction of its maximum:
+    room left for a controller), or None if no tensions can.  ``friction_weight``: how much a
+    newton of friction per newton of key force costs beside the fraction (0: friction is free).
+    """
+    from scipy.optimize import linprog
+
+    terms = equilibrium_terms(m, q_rad, limit_tol_rad)
+    A, n_eq, n_lim = terms["A"], terms["coupling"].shape[1], terms["limits"].shape[1]
+    mu, upper = terms["friction"], terms["max_force_n"]
+    nu = A.shape[1]
+    # x = [t (nu), f_x, lam (n_eq), tau_limit (n_lim), u (largest fraction), w (>= |f_x|)]
+    n = nu + 1 + n_eq + n_lim + 2
+    iu, iw, ix = n - 2, n - 1, nu
+    a_eq = np.zeros((3, n))
+    a_eq[:, :nu], a_eq[:, ix] = A, terms["jac_x"]
+    a_eq[:, nu + 1:nu + 1 + n_eq] = terms["coupling"]
+    a_eq[:, nu + 1 + n_eq:nu + 1 + n_eq + n_lim] = terms["limits"]
+    b_eq = -terms["g"] - terms["jac_z"] * float(force_n)
+    rows = []
+    for i in range(nu):  # t_i <= u * max_i
+        r = np.zeros(n)
+        r[i], r[iu] = 1.0, -max(float(upper[i]), 1e-9)
+        rows.append(r)
+    for sign in (1.0, -1.0):  # |f_x| <= w
+        r = np.zeros(n)
+        r[ix], r[iw] = sign, -1.0
+        rows.append(r)
+    cost = np.zeros(n)
+    cost[iu], cost[iw] = 1.0, friction_weight / max(float(force_n), 1e-9)
+    bounds = ([(0.0, float(u)) for u in upper] + [(-mu * float(force_n), mu * float(force_n))]
+              + [(None, None)] * n_eq + [(0.0, None)] * n_lim + [(0.0, None), (0.0, None)])
+    res = linprog(cost, A_ub=np.array(rows), b_ub=np.zeros(len(rows)), A_eq=a_eq, b_eq=b_eq, bounds=bounds,
+                  method="highs")
+    return res.x[:nu].copy() if res.status == 0 else None
+
+
+def planar_ik_distal(lengths, tip_xz_m, phi, elbow):
     """Joint angles ``[3]`` putting the tip at ``tip_xz_m`` with the distal phalanx ``phi``
     below the horizontal (``piano.planar_ik`` without its range check), or None out of reach."""
     dip = np.asarray(tip_xz_m, dtype=float) - lengths[2] * np.array([np.cos(phi), -np.sin(phi)])
@@ -260,7 +299,7 @@ def pressing_postures(m: mujoco.MjModel, *, contact_x_m=None, distal_deg=None, d
     r, setback = float(pad.size[0]), float(m.site("fingertip").pos[0] - pad.pos[0])
 
     def posture(x, phi, elbow):  # the tip lies setback beyond the pad's centre, the pad r above the key
-        return _ik(lengths, [x + setback * np.cos(phi), bottom_z + r - setback * np.sin(phi)], phi, elbow)
+        return planar_ik_distal(lengths, [x + setback * np.cos(phi), bottom_z + r - setback * np.sin(phi)], phi, elbow)
 
     def inside(q, tol=1e-9):
         return q is not None and np.all(q >= lo - tol) and np.all(q <= hi + tol)
@@ -327,19 +366,26 @@ def evidence_verdict(pressed: bool, best_bound_n: float, needed_n: float) -> str
 def variant_bounds(surgery=(), dt_s: float = 0.002, q_rad=None) -> dict:
     """A study variant's bound figures (plain numbers, for ``study.json``): the bound at the
     intact keystroke's pressed posture (with the key's friction and with the normal force
-    alone; ``*_feasible`` False: no tensions hold that posture at all, the bound is 0), the
+    alone; ``*_feasible`` False: no tensions hold that posture at all, the bound is 0; None
+    with ``key_bound_outside_range``: the variant's joint ranges exclude that posture), the
     best over every pressing posture on :func:`pressing_postures`' grid (and that posture;
     ``key_bound_best_capped``: at the LP's cap, any force), and the force the key needs."""
     from mjx_finger.model import load_model
 
     q = pressed_posture_rad(dt_s) if q_rad is None else np.asarray(q_rad, dtype=float)
     m = load_model(piano_key=True, timestep_s=dt_s, surgery=list(surgery))
-    at = key_force_bound(m, q)
-    normal = key_force_bound(m, q, friction=0.0)
+    try:
+        at, normal, outside = key_force_bound(m, q), key_force_bound(m, q, friction=0.0), None
+    except KeyBoundError as err:  # a stiff joint: the intact posture is not one this finger can take
+        at = normal = None
+        outside = str(err)
     best = best_pressing_bound(m)
-    return {"key_bound_n": at.force_n, "key_bound_normal_only_n": normal.force_n,
-            "key_bound_feasible": at.feasible, "key_bound_normal_only_feasible": normal.feasible,
+    return {"key_bound_n": None if at is None else at.force_n,
+            "key_bound_normal_only_n": None if normal is None else normal.force_n,
+            "key_bound_feasible": None if at is None else at.feasible,
+            "key_bound_normal_only_feasible": None if normal is None else normal.feasible,
+            "key_bound_outside_range": outside,
             "key_bound_best_capped": best.capped,
             "key_bound_best_n": best.force_n, "key_bound_best_posture_deg": np.degrees(best.q_rad).round(2).tolist(),
-            "key_needed_n": at.needed_n, "key_bound_tensions_n": at.to_json()["tensions_n"],
-            "key_bound_friction": at.friction_coefficient}
+            "key_needed_n": best.needed_n, "key_bound_tensions_n": None if at is None else at.to_json()["tensions_n"],
+            "key_bound_friction": best.friction_coefficient}

@@ -1,4 +1,4 @@
-"""The static key-force bound (mjx_finger.key_bound): a linear programme over the four
+"""The static key-force bound (mjx_finger.press.bound): a linear programme over the four
 tensions at the pressed posture.  No JAX, no training: about 5 s."""
 
 import mujoco
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjx_finger import constants as C
-from mjx_finger.key_bound import (FORCE_CAP_N, KeyBoundError, best_pressing_bound, key_force_bound,
+from mjx_finger.press.bound import (FORCE_CAP_N, KeyBoundError, best_pressing_bound, key_force_bound,
                                   pressed_posture_rad, pressing_postures)
 from mjx_finger.model import load_model
 
