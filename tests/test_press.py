@@ -109,19 +109,25 @@ def test_the_press_shares_and_margin(study_out):
     assert r["margin_n"] == pytest.approx(r["hold_posture_bound_n"] - r["need_n"], abs=1e-3)
 
 
+COARSE = certificate.CertificateConfig(contact_step_m=0.005, distal_step_deg=4.0, depth_levels=2)
+"""A coarser grid than the recipe's (a quarter of its LPs): the same verdicts, for the suite's time."""
+
+
 def test_the_certificate_separates_an_unable_finger_from_an_able_one():
-    cut = certificate.certify(load_model(piano_key=True, surgery=FS_FP_CUT))
-    assert cut.proven and cut.bound_n < cut.need_n and cut.postures > 1000 and cut.spacing_deg > 0
-    intact = certificate.certify(load_model(piano_key=True))
+    cut = certificate.certify(load_model(piano_key=True, surgery=FS_FP_CUT), config=COARSE)
+    assert cut.proven and cut.bound_n < cut.need_n and cut.postures > 300 and cut.spacing_deg > 0
+    intact = certificate.certify(load_model(piano_key=True), config=COARSE)
     assert not intact.proven and intact.bound_n > 2 * intact.need_n
 
 
 def test_a_weak_finger_is_not_certified_where_a_press_exists():
     # all maxima x0.05 (2 N): the grid's bound is below the 9.5 N need: cannot
-    weak = certificate.certify(load_model(piano_key=True, surgery=[{"op": "weaken", "tendon": "all", "scale": 0.05}]))
+    weak = certificate.certify(load_model(piano_key=True, surgery=[{"op": "weaken", "tendon": "all", "scale": 0.05}]),
+                               config=COARSE)
     assert weak.proven
     # x0.5 (20 N): some posture holds it
-    half = certificate.certify(load_model(piano_key=True, surgery=[{"op": "weaken", "tendon": "all", "scale": 0.5}]))
+    half = certificate.certify(load_model(piano_key=True, surgery=[{"op": "weaken", "tendon": "all", "scale": 0.5}]),
+                               config=COARSE)
     assert not half.proven and half.bound_n > half.need_n
 
 

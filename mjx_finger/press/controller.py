@@ -3,26 +3,29 @@
 The press search (:mod:`mjx_finger.press.search`) needs a movement that presses the key in
 the variant's *own* model, whatever posture that takes, and a record of exactly what was
 applied so anyone can replay it.  A :class:`PressPlan` names a pressing posture (the pad on
-the key at the bottom of its stroke, e.g. one of the static bound's best) and the tensions
-that hold it there; :func:`simulate_press` runs it from the resting finger:
+the key at the bottom of its stroke, e.g. one of the static bound's best), the tensions that
+hold it there and waypoints to it; :func:`simulate_press` runs it from the resting finger:
 
 ====================  ==========================================================================
-phase                 reference posture ``q_ref(t)`` and feed-forward torque
+phase                 reference posture and feed-forward torque
 ====================  ==========================================================================
 rest                  the start posture; gravity compensation
-approach              smoothly to the hover posture (the pad ``hover_m`` above the pressing point)
-descend               onto the pressing posture; the feed-forward blends into the plan's tensions
+in                    along the waypoints (optionally up first, then over the key, then straight
+                      down onto the pressing posture), at the phases' pace, slowed while the
+                      finger lags; the feed-forward blends into the plan's tensions on the descent
 hold                  the pressing posture (joints at a stop pushed ``limit_push_rad`` into it)
-release               back to the hover posture; the feed-forward blends back to gravity
-return                back to the start posture
+out                   the way in, backwards; the feed-forward blends back to gravity
+settle                the start posture
 ====================  ==========================================================================
 
 At every ``mj_step`` the joint torques wanted are
-``tau = (1 - s) bias(q, qdot) + s A(q_press) t_press + M(q) (kp e - kd qdot)`` (``e = q_ref - q``,
-``s`` the blend, ``A`` the tendons' torques per newton, ``M`` the finger's mass matrix), and
-the tensions are the bounded least-squares solution of ``A(q) t = tau`` with
-``0 <= t <= max force`` (a cut tendon's maximum is 0), regularised toward ``s t_press``.
-The tensions are written into ``ctrl`` before the step, so the record *is* what was applied.
+``tau = (1 - s) bias(q, qdot) + s A(q_press) t_press + M(q) (kp e + ki int(e) - kd qdot)``
+(``e = q_ref - q``, ``s`` the blend, ``A`` the tendons' torques per newton, ``M`` the finger's
+mass matrix); with ``contact_mode`` and the pad on the key, the tensions that hold the key at the
+current posture replace the feed-forward and the posture term acts only along the motion the
+contact leaves free.  The tensions are the bounded least-squares solution of ``A(q) t = tau``
+with ``0 <= t <= max force`` (a cut tendon's maximum is 0), regularised toward the feed-forward's.
+They are written into ``ctrl`` before the step, so the record *is* what was applied.
 """
 
 from __future__ import annotations
@@ -287,7 +290,8 @@ def simulate_press(m: mujoco.MjModel, plan: PressPlan, qpos0, qvel0, *, reg: flo
 
 
 def longest_hold_s(depth_m, stroke_m: float, dt_s: float, fraction: float = 0.95) -> float:
-    """The longest run of consecutive steps with the key down by ``>= fraction`` of its stroke (s)."""
+    """The longest run of consecutive steps with the key down by ``>= fraction`` of its stroke (s):
+    the steps counted times the timestep, as a reader replaying the press counts them."""
     best = run = 0
     for full in np.asarray(depth_m) >= fraction * stroke_m:
         run = run + 1 if full else 0

@@ -26,6 +26,7 @@ import numpy as np
 
 from mjx_finger import constants as C
 from mjx_finger.io_utils import write_json, write_text
+from mjx_finger.press.controller import longest_hold_s
 from mjx_finger.trajectory import Trajectory
 
 MODEL_FILE = "model.xml"
@@ -146,13 +147,9 @@ def replay(folder, hold_fraction: float = 0.95) -> Replay:
         vel[k] = d.ten_velocity
     force[n] = force[n - 1] if n else 0.0
     depth = -qpos[1:, adr]
-    best = run = 0
-    for full in depth >= hold_fraction * stroke:
-        run = run + 1 if full else 0
-        best = max(best, run)
     t = np.arange(n + 1) * m.opt.timestep
     ntend = min(m.ntendon, 4)
     traj = Trajectory(time_s=t, qpos=qpos, qvel=qvel, q_rad=qpos[:, qadr], qdot_rad_s=qvel[:, vadr],
                       tip_xz_m=joints[:, 3], joints_xz_m=joints, tendon_length_m=lengths[:, :ntend],
                       tendon_force_n=force[:, :4], key_depth_m=-qpos[:, adr])
-    return Replay(depth, stroke, best * m.opt.timestep, traj, vel, m)
+    return Replay(depth, stroke, longest_hold_s(depth, stroke, m.opt.timestep, hold_fraction), traj, vel, m)

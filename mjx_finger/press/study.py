@@ -202,7 +202,7 @@ def _fmt_shares(r) -> str:
     parts = []
     for t, v in ws.items():
         span = rng.get(t, {}).get("share") if rng else None
-        parts.append(f"{t} {v:.0%}" + (f" [{span[0]:.0%}-{span[1]:.0%}]" if span else ""))
+        parts.append(f"{t} {max(v, 0.0):.0%}" + (f" [{max(span[0], 0.0):.0%}-{max(span[1], 0.0):.0%}]" if span else ""))
     return ", ".join(parts)
 
 
@@ -219,8 +219,12 @@ def write_report(result: dict, out: pathlib.Path) -> None:
         peaks = r.get("peak_fraction") or {}
         peak = ", ".join(f"{k} {v:.0%}" for k, v in peaks.items() if v is not None) or "-"
         depth = "-" if r.get("key_depth_max_m") is None else f"{r['key_depth_max_m'] * 1e3:.2f}"
-        lines.append(f"| {r['name']} | **{r['verdict']}** | {r.get('decided_by') or '-'} | {r.get('need_n', '-')} | "
-                     f"{r.get('bound_n', '-')} | {depth} | {r.get('held_s', '-')} | {r.get('margin_n', '-')} | "
+        def num(key, fmt=".2f"):
+            v = r.get(key)
+            return "-" if v is None else format(v, fmt)
+
+        lines.append(f"| {r['name']} | **{r['verdict']}** | {r.get('decided_by') or '-'} | {num('need_n')} | "
+                     f"{num('bound_n')} | {depth} | {num('held_s', '.3f')} | {num('margin_n')} | "
                      f"{_fmt_shares(r)} | {peak} | {r.get('wall_s', '-')} |")
     lines += ["", "Evidence per variant:", ""]
     for r in rows:
