@@ -1,7 +1,8 @@
 """The search for a keystroke a (surgically altered) finger can make, in its own model.
 
 "Presses" means: from the resting finger, the key held at >= ``HOLD_FRACTION`` of its stroke
-for >= ``HOLD_S`` and released, with every tension within its actuator's limits.  The posture
+for >= ``HOLD_S`` and released (back above ``RELEASED_FRACTION`` of its stroke at the end), with
+every tension within its actuator's limits.  The posture
 and the muscles are the search's to choose:
 
 1. **Where to press**: the static bound's pressing postures (:func:`bound.pressing_postures`:
@@ -37,8 +38,9 @@ HOLD_FRACTION = 0.95
 """The key counts as pressed at this fraction of its stroke."""
 HOLD_S = 0.2
 """...for at least this long (s), consecutively."""
-RELEASED_FRACTION = 0.05
-"""The key counts as released when it is back above this fraction of its stroke at the end."""
+RELEASED_FRACTION = 0.25
+"""The key counts as released when it is back above this fraction of its stroke at the end (a
+finger without its extensor rests its weight on the key: about 2.4 mm down with the ED cut)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -202,7 +202,10 @@ def _fmt_shares(r) -> str:
     parts = []
     for t, v in ws.items():
         span = rng.get(t, {}).get("share") if rng else None
-        parts.append(f"{t} {max(v, 0.0):.0%}" + (f" [{max(span[0], 0.0):.0%}-{max(span[1], 0.0):.0%}]" if span else ""))
+        def pct(x):  # (+ 0.0: no "-0%")
+            return f"{max(x, 0.0) + 0.0:.0%}"
+
+        parts.append(f"{t} {pct(v)}" + (f" [{pct(span[0])}-{pct(span[1])}]" if span else ""))
     return ", ".join(parts)
 
 
