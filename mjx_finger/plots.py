@@ -269,3 +269,40 @@ def plot_keystroke(traj: Trajectory, path, *, target=None, stroke_m: float | Non
     bottom.grid(True, alpha=0.3)
     bottom.legend(ncol=5, fontsize="small", loc="upper right")
     return _save(fig, path)
+
+
+def plot_press(traj: Trajectory, path, *, stroke_m: float, actuator_names: Sequence[str], title: str,
+               hold_fraction: float = 0.95) -> pathlib.Path:
+    """A keystroke's applied tensions (top, N) and the key's depth (bottom, mm, with the
+    ``hold_fraction`` line) over time; ``traj`` sampled after each step, the start first."""
+    t = _np(traj)
+    fig = _figure(7.0, 5.0)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    for i, name in enumerate(actuator_names):
+        ax1.plot(t.time_s[1:], t.tendon_force_n[1:, i], label=name, color=TENDON_COLORS.get(name))
+    ax1.set_ylabel("tension (N)")
+    ax1.legend(ncol=len(actuator_names), fontsize=8)
+    ax1.set_title(f"{title}: the applied tensions and the key")
+    ax2.plot(t.time_s, np.asarray(t.key_depth_m) * 1e3, color="k")
+    ax2.axhline(stroke_m * 1e3 * hold_fraction, color="r", ls="--", lw=0.8, label=f"{hold_fraction:.0%} of the stroke")
+    ax2.set_ylabel("key depth (mm)")
+    ax2.set_xlabel("time (s)")
+    ax2.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_share_bars(labels: Sequence[str], shares: Sequence[dict | None], path, *,
+                    ylabel: str = "share of the tension while held") -> pathlib.Path:
+    """One stacked bar per entry: each tendon's share (``{tendon: fraction}``, None: an empty bar)."""
+    fig = _figure(max(6.0, 1.1 * len(labels)), 4.0)
+    ax = fig.subplots()
+    for k, share in enumerate(shares):
+        bottom = 0.0
+        for t in C.TENDONS:
+            v = (share or {}).get(t) or 0.0
+            ax.bar(k, v, bottom=bottom, color=TENDON_COLORS[t], label=t if k == 0 else None)
+            bottom += v
+    ax.set_xticks(range(len(labels)), labels, fontsize=7)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

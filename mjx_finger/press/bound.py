@@ -98,8 +98,20 @@ def pressed_posture_rad(dt_s: float = 0.002, model: mujoco.MjModel | None = None
     return np.asarray(target.q_rad)[int(np.argmax(target.key_depth_m))]
 
 
-def _finger_dofs(m: mujoco.MjModel) -> np.ndarray:
+def finger_dofs(m: mujoco.MjModel) -> np.ndarray:
+    """``[3]`` the finger joints' (MCP, PIP, DIP) indices into ``qvel``."""
     return np.array([m.joint(j).dofadr[0] for j in C.JOINTS])
+
+
+def finger_qpos(m: mujoco.MjModel) -> np.ndarray:
+    """``[3]`` the finger joints' (MCP, PIP, DIP) indices into ``qpos``."""
+    return np.array([m.joint(j).qposadr[0] for j in C.JOINTS])
+
+
+def max_ctrl_n(m: mujoco.MjModel) -> np.ndarray:
+    """``[nu]`` the largest tension each actuator can apply (0 for a cut tendon: gain 0)."""
+    gain = m.actuator_gainprm[:, 0]
+    return np.where(gain == 0, 0.0, m.actuator_ctrlrange[:, 1])
 
 
 def equilibrium_terms(m: mujoco.MjModel, q_rad, limit_tol_rad: float = 1e-4) -> dict:
@@ -115,10 +127,10 @@ def equilibrium_terms(m: mujoco.MjModel, q_rad, limit_tol_rad: float = 1e-4) -> 
     q_rad = np.asarray(q_rad, dtype=float)
     if q_rad.shape != (3,) or not np.isfinite(q_rad).all():
         raise KeyBoundError(f"q_rad must be 3 finite joint angles (MCP, PIP, DIP; rad), got {q_rad!r}")
-    dofs = _finger_dofs(m)
+    dofs = finger_dofs(m)
     d = mujoco.MjData(m)
     d.qpos[:] = m.qpos0
-    d.qpos[[m.joint(j).qposadr[0] for j in C.JOINTS]] = q_rad
+    d.qpos[finger_qpos(m)] = q_rad
     d.qpos[key.qposadr[0]] = m.jnt_range[key.id][0]  # the key at the bottom of its stroke
     d.qvel[:] = 0.0
 
@@ -172,8 +184,7 @@ def equilibrium_terms(m: mujoco.MjModel, q_rad, limit_tol_rad: float = 1e-4) -> 
                 limits.append(sign * np.eye(3)[k])
     limits = np.array(limits).T.reshape(3, -1)
 
-    gain = m.actuator_gainprm[:, 0]
-    max_force = np.where(gain == 0, 0.0, m.actuator_ctrlrange[:, 1])
+    max_force = max_ctrl_n(m)
     return {"A": A, "g": g, "jac_x": jacp[0, dofs], "jac_z": jacp[2, dofs], "coupling": coupling,
             "limits": limits, "max_force_n": max_force, "friction": friction,
             "needed_n": float(m.jnt_stiffness[key.id] * -m.jnt_range[key.id][0])}
@@ -276,6 +287,23 @@ def planar_ik_distal(lengths, tip_xz_m, phi, elbow):
     return np.array([q_mcp, q_pip, phi - q_mcp - q_pip])
 
 
+def key_contact_ik(m: mujoco.MjModel, key_top_z_m: float):
+    """``posture(contact_x_m, distal_rad, elbow) -> [3] rad | None``: the joint angles that put the
+    pad's lowest point at ``(contact_x_m, key_top_z_m)`` with the distal phalanx ``distal_rad`` below
+    the horizontal (:func:`planar_ik_distal`, no range check), None out of reach."""
+    from mjx_finger import inverse
+
+    lengths = inverse.model_lengths_m(m)
+    pad = m.geom("fingertip_pad")
+    r, setback = float(pad.size[0]), float(m.site("fingertip").pos[0] - pad.pos[0])
+
+    def posture(x, phi, elbow):  # the tip lies setback beyond the pad's centre, the pad r above the key
+        return planar_ik_distal(lengths, [x + setback * np.cos(phi), key_top_z_m + r - setback * np.sin(phi)],
+                                phi, elbow)
+
+    return posture
+
+
 def pressing_postures(m: mujoco.MjModel, *, contact_x_m=None, distal_deg=None, depth_m=None) -> np.ndarray:
     """Postures ``[N, 3]`` (rad) that put the pad's lowest point on the key top at depth
     ``depth_m`` (default: the bottom of its stroke), within the joint ranges: on a grid of
@@ -284,7 +312,6 @@ def pressing_postures(m: mujoco.MjModel, *, contact_x_m=None, distal_deg=None, d
     0..120 deg in 4 deg steps), both elbows; and, between grid angles, the postures with a
     joint exactly at one of its limits (found by bisection), where the limit can bear torque
     (a DIP hyperextended against its stop makes the distal phalanx a strut)."""
-    from mjx_finger import inverse
     from mjx_finger.model import KEY_LENGTH_M
 
     key = m.joint("key")
@@ -292,14 +319,9 @@ def pressing_postures(m: mujoco.MjModel, *, contact_x_m=None, distal_deg=None, d
     xs = (np.arange(C.KEY_FRONT_X_M + 0.0025, C.KEY_FRONT_X_M + KEY_LENGTH_M, 0.005)
           if contact_x_m is None else np.asarray(contact_x_m, dtype=float))
     phis = np.deg2rad(np.arange(0.0, 121.0, 4.0) if distal_deg is None else np.asarray(distal_deg, dtype=float))
-    lengths = inverse.model_lengths_m(m)
     ids = [m.joint(j).id for j in C.JOINTS]
     lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
-    pad = m.geom("fingertip_pad")
-    r, setback = float(pad.size[0]), float(m.site("fingertip").pos[0] - pad.pos[0])
-
-    def posture(x, phi, elbow):  # the tip lies setback beyond the pad's centre, the pad r above the key
-        return planar_ik_distal(lengths, [x + setback * np.cos(phi), bottom_z + r - setback * np.sin(phi)], phi, elbow)
+    posture = key_contact_ik(m, bottom_z)
 
     def inside(q, tol=1e-9):
         return q is not None and np.all(q >= lo - tol) and np.all(q <= hi + tol)

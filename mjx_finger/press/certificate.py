@@ -97,17 +97,10 @@ def pressing_grid(m: mujoco.MjModel, hold_fraction: float = 0.95, config: Certif
     lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
     all_q = [bound.pressing_postures(m, contact_x_m=xs, distal_deg=phis, depth_m=d) for d in depths]
     # the spacing: neighbours along contact point, angle and depth on the regular part of the grid
-    from mjx_finger import inverse
-
-    lengths = inverse.model_lengths_m(m)
-    pad = m.geom("fingertip_pad")
-    r, setback = float(pad.size[0]), float(m.site("fingertip").pos[0] - pad.pos[0])
-    top = C.KEY_TOP_Z_M
+    contact = {dep: bound.key_contact_ik(m, C.KEY_TOP_Z_M - dep) for dep in depths}
 
     def ik(x, phi_deg, depth, elbow):
-        phi = np.radians(phi_deg)
-        q = bound.planar_ik_distal(lengths, [x + setback * np.cos(phi), top - depth + r - setback * np.sin(phi)],
-                                   phi, elbow)
+        q = contact[depth](x, np.radians(phi_deg), elbow)
         return q if q is not None and np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9) else None
 
     spacing = 0.0

@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger import constants as C
+from mjx_finger.press.bound import finger_dofs, finger_qpos, max_ctrl_n
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,15 +49,6 @@ class PressTiming:
     hold_s: float = 0.40
     release_s: float = 0.25
     return_s: float = 0.25
-
-    @property
-    def total_s(self) -> float:
-        return self.rest_s + self.approach_s + self.descend_s + self.hold_s + self.release_s + self.return_s
-
-    def edges_s(self) -> np.ndarray:
-        """``[7]`` phase boundaries (s): 0, end of rest, ..., end of return."""
-        return np.cumsum([0.0, self.rest_s, self.approach_s, self.descend_s, self.hold_s, self.release_s,
-                          self.return_s])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,20 +108,6 @@ def smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-def finger_dofs(m: mujoco.MjModel) -> np.ndarray:
-    return np.array([m.joint(j).dofadr[0] for j in C.JOINTS])
-
-
-def finger_qpos(m: mujoco.MjModel) -> np.ndarray:
-    return np.array([m.joint(j).qposadr[0] for j in C.JOINTS])
-
-
-def max_ctrl_n(m: mujoco.MjModel) -> np.ndarray:
-    """``[nu]`` the largest tension each actuator can apply (0 for a cut tendon: gain 0)."""
-    gain = m.actuator_gainprm[:, 0]
-    return np.where(gain == 0, 0.0, m.actuator_ctrlrange[:, 1])
-
-
 def actuator_torques(m: mujoco.MjModel, d: mujoco.MjData, dofs) -> np.ndarray:
     """``[len(dofs), nu]`` joint torque per newton of each actuator at ``d``'s posture
     (``actuator_moment`` after ``mj_fwdPosition``/``mj_forward``; gain 1 force actuators)."""
@@ -182,8 +160,9 @@ def simulate_press(m: mujoco.MjModel, plan: PressPlan, qpos0, qvel0, *, reg: flo
     rest, or at ``plan.max_duration_s``.
 
     ``hold_tensions(q) -> [nu] | None``: tensions holding the key pressed at posture ``q``
-    (e.g. the bound's LP for a key force); called every ``replan_every`` steps while the
-    feed-forward is on, it keeps the feed-forward true to the posture the finger is in.
+    (e.g. the bound's LP for a key force); with ``plan.contact_mode``, called every
+    ``replan_every`` steps while the pad is on the key; where it returns None the controller
+    keeps tracking the posture with the plan's feed-forward.
 
     The state is set, ``mj_forward`` called, then for each step: the controller reads ``d``,
     writes ``d.ctrl``, ``mj_step`` -- exactly what a replay of the record does.
@@ -265,11 +244,11 @@ def simulate_press(m: mujoco.MjModel, plan: PressPlan, qpos0, qvel0, *, reg: flo
             err_int = np.clip(err_int + (q_ref - q) * dt, -plan.integral_limit_rad_s, plan.integral_limit_rad_s)
         tau_pd = M @ (plan.kp_1_s2 * (q_ref - q) + plan.ki_1_s3 * err_int - plan.kd_1_s * qd)
         touching = s > 0 and any({int(c.geom1), int(c.geom2)} == pad_key for c in d.contact[:d.ncon])
-        if touching and plan.contact_mode and hold_tensions is not None:
+        if touching and plan.contact_mode and hold_tensions is not None and (k % replan_every == 0 or t_touch is None):
+            t_touch = hold_tensions(np.clip(q, lo, hi))
+        if touching and plan.contact_mode and t_touch is not None:
             # on the key: the tensions that hold it pressed at this posture, and the posture
             # controlled only along the one motion the contact leaves free (J v = 0)
-            if k % replan_every == 0 or t_touch is None:
-                t_touch = hold_tensions(np.clip(q, lo, hi))
             point = d.geom_xpos[pad_id] - np.array([0.0, 0.0, pad_r])
             mujoco.mj_jac(m, d, jacp, None, point, pad_body)
             v = np.linalg.svd(jacp[[0, 2]][:, dofs])[2][-1]

@@ -100,7 +100,7 @@ def press_muscles(rep, need_n: float, hold_fraction: float = 0.95) -> dict:
     work = np.maximum(0.0, -force[:, :m.nu] * vel).sum(axis=0) * dt
     held = rep.key_depth_m >= hold_fraction * rep.stroke_m
     mean_held = force[held].mean(axis=0) if held.any() else np.zeros(m.nu)
-    upper = np.where(m.actuator_gainprm[:, 0] == 0, 0.0, m.actuator_ctrlrange[:, 1])
+    upper = bound.max_ctrl_n(m)
     q_hold = rep.trajectory.q_rad[1:][held].mean(axis=0) if held.any() else None
     out = {
         "work_j": dict(zip(names, np.round(work, 6).tolist())),

@@ -32,7 +32,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mjx_finger import constants as C
+from mjx_finger import plots
 from mjx_finger.io_utils import provenance, sha256_file, write_json, write_text
 from mjx_finger.press import certificate, evidence, muscles, search
 from mjx_finger.press.controller import rest_state
@@ -111,7 +111,8 @@ def decide_variant(variant: dict, folder: pathlib.Path, config: PressStudyConfig
                                      f"for {rep.held_s:.3f} s, then released" if ok else
                                      "the search's press did not replay from the files")})
             row.update(muscles.press_muscles(rep, need, config.hold_fraction))
-            _plot_press(rep, folder / "press.png", variant["name"])
+            plots.plot_press(rep.trajectory, folder / "press.png", stroke_m=rep.stroke_m, actuator_names=actuators,
+                             title=variant["name"], hold_fraction=config.hold_fraction)
             if config.video:
                 row["video"] = _video(rep, folder / "video.mp4")
         else:
@@ -139,60 +140,6 @@ def _video(rep, path) -> str:
         return path.name
     except Exception as err:  # noqa: BLE001  (a missing OpenGL must not lose the verdict)
         return f"failed: {' '.join(str(err).split())[:200]}"
-
-
-def _plot_press(rep, path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mjx_finger.io_utils import atomic_path
-
-    m, tr = rep.model, rep.trajectory
-    names = [m.actuator(i).name for i in range(m.nu)]
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for i, n in enumerate(names):
-        ax1.plot(tr.time_s[1:], tr.tendon_force_n[1:, i], label=n)
-    ax1.set_ylabel("tension (N)")
-    ax1.legend(ncol=len(names), fontsize=8)
-    ax1.set_title(f"{title}: the applied tensions and the key")
-    ax2.plot(tr.time_s, tr.key_depth_m * 1e3, color="k")
-    ax2.axhline(rep.stroke_m * 1e3 * 0.95, color="r", ls="--", lw=0.8, label="95 % of the stroke")
-    ax2.set_ylabel("key depth (mm)")
-    ax2.set_xlabel("time (s)")
-    ax2.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-
-
-def _plot_shares(rows, path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mjx_finger.io_utils import atomic_path
-
-    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(rows)), 4))
-    labels = []
-    for k, r in enumerate(rows):
-        labels.append(f"{r['name']}\n{r['verdict']}")
-        shares = r.get("force_share") or {}
-        bottom = 0.0
-        for i, t in enumerate(C.TENDONS):
-            v = shares.get(t, 0.0) or 0.0
-            ax.bar(k, v, bottom=bottom, color=f"C{i}", label=t if k == 0 else None)
-            bottom += v
-    ax.set_xticks(range(len(rows)), labels, fontsize=7)
-    ax.set_ylabel("share of the tension while held")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
 
 
 def _fmt_shares(r) -> str:
@@ -304,6 +251,7 @@ def run_press_study(study: dict, out, config: PressStudyConfig = PressStudyConfi
               "certificate": dataclasses.asdict(config.certificate_config)}
     write_json(out / "verdicts.json", rows)
     write_json(out / "study.json", result)
-    _plot_shares(rows, out / "force_shares.png")
+    plots.plot_share_bars([f"{r['name']}\n{r['verdict']}" for r in rows], [r.get("force_share") for r in rows],
+                          out / "force_shares.png")
     write_report(result, out)
     return result
