@@ -93,3 +93,11 @@ def test_installed_command_trains_one_step_and_writes_a_video(installed, tmp_pat
     assert not any(n in out.stdout + out.stderr for n in NOISE), out.stdout + out.stderr
     help_ = subprocess.run([str(bin_dir / "mjx-finger"), "--help"], cwd=elsewhere, capture_output=True, text=True)
     assert help_.returncode == 0 and all(c in help_.stdout for c in ("train", "replay", "sysid", "study", "render"))
+    # the surgery study from the installed package: a variant the certificate decides (C MuJoCo, seconds)
+    study = tmp_path / "study.json"
+    study.write_text(json.dumps({"name": "one", "variants": [
+        {"name": "FS FP cut", "surgery": [{"op": "cut", "tendon": "FS"}, {"op": "cut", "tendon": "FP"}]}]}))
+    decided = subprocess.run([str(bin_dir / "mjx-finger"), "study", str(study), "--out", str(tmp_path / "study"),
+                              "--no-video", "--quiet"], cwd=elsewhere, capture_output=True, text=True, timeout=600)
+    assert decided.returncode == 0, decided.stderr
+    assert json.loads((tmp_path / "study" / "verdicts.json").read_text())[0]["verdict"] == "cannot"
