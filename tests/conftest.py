@@ -35,6 +35,20 @@ jax.config.update("jax_compilation_cache_dir", JAX_CACHE_DIR)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 SHARED = REPO.parent / "shared"
+RECORDED_DATA = (SHARED / "physical" / "0PIP", SHARED / "physical" / "grasp", SHARED / "tools" / "check_verdicts.py")
+"""What the data tests read beside the checkout.  Where it is missing they skip on a developer's
+machine; under ``CI=true`` the run stops instead (a missing folder must not shrink the suite)."""
+
+
+def missing_recorded_data() -> list[pathlib.Path]:
+    return [p for p in RECORDED_DATA if not p.exists()]
+
+
+def pytest_sessionstart(session):
+    missing = missing_recorded_data()
+    if os.environ.get("CI") == "true" and missing:
+        raise pytest.UsageError(f"CI=true but the recorded data is missing: {', '.join(map(str, missing))}; "
+                                "check out ../shared beside the repository (the data tests would skip)")
 
 
 def pytest_collection_modifyitems(config, items):

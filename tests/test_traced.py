@@ -1,5 +1,8 @@
 """The stored traced functions (train/traced.py): round trip, keys, corrupt files."""
 
+import json
+import pathlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -38,13 +41,98 @@ def test_a_stored_trace_is_loaded_and_gives_the_same_numbers(tmp_path):
 
 
 def test_the_key_changes_with_the_description_and_the_shapes():
-    _, args = _problem()
-    base = cache_key("toy", {"lr": 0.1}, args)
-    assert cache_key("toy", {"lr": 0.2}, args) != base
+    step, args = _problem()
+    base = cache_key(step, "toy", {"lr": 0.1}, args)
+    assert cache_key(step, "toy", {"lr": 0.2}, args) != base
     params, state, x = args
-    assert cache_key("toy", {"lr": 0.1}, (params, state, jnp.ones(4))) != base
-    assert cache_key("toy", {"lr": 0.1}, (params, state, jnp.ones(3, dtype=jnp.float32))) != base
-    assert cache_key("toy", {"lr": 0.1}, args) == base
+    assert cache_key(step, "toy", {"lr": 0.1}, (params, state, jnp.ones(4))) != base
+    assert cache_key(step, "toy", {"lr": 0.1}, (params, state, jnp.ones(3, dtype=jnp.float32))) != base
+    assert cache_key(step, "toy", {"lr": 0.1}, args) == base
+
+
+def test_the_key_changes_with_the_function_the_libraries_and_the_source(monkeypatch):
+    step, args = _problem()
+    base = cache_key(step, "toy", {}, args)
+    # the same name and description, another computation: another key
+    assert cache_key(lambda x: x * 3.0, "toy", {}, (args[2],)) != cache_key(lambda x: x * 2.0, "toy", {}, (args[2],))
+    # a closed-over function counts too (here the loss inside a factory)
+    def factory(scale):
+        return lambda x: jnp.sum(x) * scale
+    inner_a, inner_b = (lambda: 1.0), (lambda: 2.0)
+    assert (cache_key(lambda x: x * inner_a(), "toy", {}, (args[2],))
+            != cache_key(lambda x: x * inner_b(), "toy", {}, (args[2],)))
+    assert cache_key(factory(1.0), "toy", {}, (args[2],)) == cache_key(factory(1.0), "toy", {}, (args[2],))
+    from mjx_finger.train import traced
+    env = traced.environment()
+    assert {"numpy", "scipy", "jax", "jaxlib", "mujoco", "mujoco-mjx", "optax"} <= set(env["versions"])
+    monkeypatch.setattr(traced, "environment", lambda: {**env, "versions": {**env["versions"], "scipy": "0.0"}})
+    assert cache_key(step, "toy", {}, args) != base
+    monkeypatch.setattr(traced, "environment", lambda: env)
+    assert cache_key(step, "toy", {}, args) == base
+    monkeypatch.setattr(traced, "source_digest", lambda: "another source")
+    assert cache_key(step, "toy", {}, args) != base
+
+
+def test_a_changed_function_under_the_same_name_is_traced_again(tmp_path):
+    x = (jnp.arange(3.0),)
+    twice, s2 = cached_jit(lambda v: v * 2.0, x, name="toy", description={}, cache_dir=str(tmp_path))
+    thrice, s3 = cached_jit(lambda v: v * 3.0, x, name="toy", description={}, cache_dir=str(tmp_path))
+    assert (s2, s3) == ("exported", "exported")
+    np.testing.assert_array_equal(thrice(*x), [0.0, 3.0, 6.0])
+    np.testing.assert_array_equal(twice(*x), [0.0, 2.0, 4.0])
+
+
+class _Planted:
+    """A pickle that, when loaded, writes a marker file: the attack a cache must not fall for."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (pathlib.Path.write_text, (pathlib.Path(self.marker), "ran"))
+
+
+def test_a_planted_file_in_the_cache_runs_no_code(tmp_path):
+    import pickle
+
+    step, args = _problem()
+    marker = tmp_path / "ran.txt"
+    cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+    (artefact,) = (tmp_path / "exported").glob("toy-*.jaxexp")
+    # a pickle planted where an older version kept the output tree is never read
+    artefact.with_suffix(".tree").write_bytes(pickle.dumps(_Planted(marker)))
+    call, status = cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+    assert status == "loaded" and not marker.exists()
+    # a planted output tree naming a function instead of a pytree class is refused, not called
+    tree_file = pathlib.Path(str(artefact) + ".tree.json")
+    stored = json.loads(tree_file.read_text())
+    stored["out_tree"] = {"node": "pathlib:Path.write_text", "aux": None, "children": []}
+    tree_file.write_text(json.dumps(stored))
+    with pytest.warns(UserWarning, match="unreadable traced function"):
+        call, status = cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+    assert status == "exported" and not marker.exists()
+    np.testing.assert_array_equal(call(*args)[2], jax.jit(step)(*args)[2])
+    # a tree stored under another key (a renamed artefact) is refused as well
+    stored = json.loads(tree_file.read_text())
+    tree_file.write_text(json.dumps({**stored, "key": "0" * 32}))
+    with pytest.warns(UserWarning, match="unreadable traced function"):
+        cached_jit(step, args, name="toy", description={}, cache_dir=str(tmp_path))
+
+
+def test_a_note_naming_a_file_outside_the_cache_is_ignored(tmp_path):
+    from mjx_finger.train import traced
+
+    cache = tmp_path / "cache"
+    (cache / traced.SUBDIR).mkdir(parents=True)
+    outside = tmp_path / f"toy-{'a' * 32}.jaxexp"
+    outside.write_bytes(b"anything")
+    for name in (f"../../{outside.name}", str(outside), "../" + outside.name, "notes.txt"):
+        (cache / traced.SUBDIR / traced.REMEMBERED.format("k")).write_text(json.dumps({"artefact": name}))
+        assert traced.remembered(str(cache), "k") is None
+    inside = cache / traced.SUBDIR / outside.name
+    inside.write_bytes(b"anything")
+    (cache / traced.SUBDIR / traced.REMEMBERED.format("k")).write_text(json.dumps({"artefact": inside.name}))
+    assert traced.remembered(str(cache), "k") == inside
 
 
 def test_a_corrupt_artefact_is_traced_again(tmp_path):
@@ -109,10 +197,10 @@ w = jax.device_put(np.linspace(0.0, 1.0, 6), jax.devices()[0])  # on one device:
 first, s1 = cached_jit(step, (x, w), name="toy", description={}, cache_dir=sys.argv[1])
 again, s2 = cached_jit(step, (x, w), name="toy", description={}, cache_dir=sys.argv[1])
 a, b, c = first(x, w), again(x, w), jax.jit(step)(x, np.asarray(w))  # (plain jit refuses the mixed placement)
-one_device = cache_key("toy", {}, (jnp.zeros((4, 6)), jnp.zeros(6)))
+one_device = cache_key(step, "toy", {}, (jnp.zeros((4, 6)), jnp.zeros(6)))
 print(json.dumps({"status": [s1, s2], "same": bool(np.array_equal(a[0], b[0]) and np.array_equal(a[0], c[0])
                                                     and np.array_equal(a[1], c[1])),
-                  "devices": len(b[1].sharding.device_set), "keys_differ": cache_key("toy", {}, (x, w)) != one_device}))
+                  "devices": len(b[1].sharding.device_set), "keys_differ": cache_key(step, "toy", {}, (x, w)) != one_device}))
 """
 
 

@@ -7,19 +7,29 @@ stores the traced function itself, as a serialized :mod:`jax.export` artefact, s
 a later process deserializes it (milliseconds), lowers a thin wrapper (under a
 second) and gets the compiled executable from the persistent compilation cache.
 
-The artefact is keyed by everything that can change the traced computation: a
-caller-given description (the run configuration and the contents of any input
-file), the source of ``mjx_finger``, ``train`` and ``models``, the versions of
-jax, jaxlib, mujoco, mujoco-mjx and optax, the backend and the float64 flag, and
-the arguments' shapes and dtypes.  Any change gives a new key, so a stale artefact
-is never used; a corrupt or unreadable one is rebuilt (with a warning).
+The artefact is keyed by everything that can change the traced computation: the
+function's code (:func:`function_digest`: its bytecode, constants and names, and those
+of the functions it closes over or wraps), a caller-given description (the run
+configuration and the contents of any input file), the source of ``mjx_finger`` and
+every file of ``models``, the versions of jax, jaxlib, mujoco, mujoco-mjx, optax, numpy
+and scipy, the backend and the float64 flag, and the arguments' shapes and dtypes.  Any
+change gives a new key, so a stale artefact is never used; a corrupt or unreadable one is
+rebuilt (with a warning).
+
+Nothing read from the cache runs code: the artefact is jax.export's own serialization
+(a flatbuffer holding StableHLO), and the function's output structure is stored beside
+it as JSON (``.tree.json``: list, tuple, dict, None and leaves; other pytree nodes by
+the qualified name of a class that must already be imported and registered with JAX,
+with JSON-only auxiliary data), together with the key it was stored under, which a read
+checks.
 
 A run also notes which artefact its configuration used (:func:`remember`, a small JSON
 next to the artefacts); the next run of that configuration starts fetching it in a
 background thread (:class:`Preload`) before it has built its problem, so reading the
 executable back overlaps the model's and the start's construction.  The note is only a
-guess: the preloaded program is used only if it is the very artefact the run's own key
-names, and a failed preload leaves the run to load or trace as before.
+guess: it must name a file of the cache folder (a bare artefact name), the preloaded
+program is used only if it is the very artefact the run's own key names, and a failed
+preload leaves the run to load or trace as before.
 """
 
 from __future__ import annotations
@@ -29,8 +39,10 @@ import hashlib
 import importlib.metadata
 import json
 import pathlib
-import pickle
+import re
+import sys
 import threading
+import types
 import warnings
 
 import jax
@@ -40,20 +52,20 @@ import numpy as np
 from mjx_finger.io_utils import atomic_path
 
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "optax")
+PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "optax", "numpy", "scipy")
 SUBDIR = "exported"
 
 
 @functools.lru_cache(maxsize=1)
 def source_digest() -> str:
     """SHA-256 of every ``.py`` and ``.xml`` file of the package (the trainer included) and
-    of its model files (``mjx_finger.model.MODELS_DIR``)."""
+    of every file of its model folder (``mjx_finger.model.MODELS_DIR``)."""
     from mjx_finger.model import MODELS_DIR
 
     h = hashlib.sha256()
-    for label, base in (("mjx_finger", PACKAGE_DIR), ("models", MODELS_DIR)):
+    for label, base, suffixes in (("mjx_finger", PACKAGE_DIR, (".py", ".xml")), ("models", MODELS_DIR, None)):
         for path in sorted(base.rglob("*")):
-            if path.suffix in (".py", ".xml") and "__pycache__" not in path.parts:
+            if path.is_file() and (suffixes is None or path.suffix in suffixes) and "__pycache__" not in path.parts:
                 h.update(f"{label}/{path.relative_to(base)}".encode())
                 h.update(path.read_bytes())
     return h.hexdigest()
@@ -128,20 +140,89 @@ def signature(args) -> tuple:
     return str(tree), tuple((tuple(np.shape(x)), str(jnp.asarray(x).dtype)) for x in leaves)
 
 
-def cache_key(name: str, description: dict, args) -> str:
-    """The hex digest naming the artefact of ``name`` traced for ``args``."""
+def function_digest(fn) -> str:
+    """SHA-256 of what ``fn`` computes as far as its code says: the bytecode, constants and
+    names of its code object and of every function it closes over, wraps (``__wrapped__``,
+    ``functools.partial``) or takes as a default, and of the functions inside closed-over
+    tuples and lists, recursively; values of other types enter by their type's name only
+    (the caller's ``description`` covers configuration and data).
+    Stable across processes (no addresses, sets sorted)."""
+    h = hashlib.sha256()
+    seen: set = set()
+
+    def const(c):
+        if isinstance(c, types.CodeType):
+            code(c)
+        elif isinstance(c, (frozenset, set)):
+            h.update(repr(sorted(repr(x) for x in c)).encode())
+        elif isinstance(c, tuple):
+            h.update(b"(")
+            for x in c:
+                const(x)
+            h.update(b")")
+        else:
+            h.update(repr(c).encode())
+
+    def code(co: types.CodeType):
+        h.update(co.co_code)
+        h.update(repr((co.co_name, co.co_names, co.co_varnames, co.co_freevars)).encode())
+        for c in co.co_consts:
+            const(c)
+
+    def visit(obj, depth=0):
+        if depth > 30 or id(obj) in seen:
+            return
+        seen.add(id(obj))
+        if isinstance(obj, functools.partial):
+            h.update(b"partial")
+            visit(obj.func, depth + 1)
+            for x in (*obj.args, *obj.keywords.values()):
+                visit(x, depth + 1)
+        elif isinstance(obj, types.FunctionType):
+            h.update(f"{obj.__module__}.{obj.__qualname__}".encode())
+            code(obj.__code__)
+            for cell in obj.__closure__ or ():
+                try:
+                    visit(cell.cell_contents, depth + 1)
+                except ValueError:  # an empty cell
+                    h.update(b"<empty>")
+            for x in obj.__defaults__ or ():
+                visit(x, depth + 1)
+            if hasattr(obj, "__wrapped__"):
+                visit(obj.__wrapped__, depth + 1)
+        elif isinstance(obj, types.MethodType):
+            visit(obj.__func__, depth + 1)
+        elif isinstance(obj, (tuple, list)):  # the functions inside (an optax transformation's pair)
+            for x in obj:
+                if callable(x):
+                    visit(x, depth + 1)
+        elif callable(obj) and hasattr(obj, "__wrapped__"):
+            visit(obj.__wrapped__, depth + 1)
+        else:
+            h.update(f"<{type(obj).__module__}.{type(obj).__qualname__}>".encode())
+
+    visit(fn)
+    return h.hexdigest()
+
+
+def cache_key(fn, name: str, description: dict, args) -> str:
+    """The hex digest naming the artefact of function ``fn`` (called ``name``) traced for ``args``."""
     tree, shapes = signature(args)
-    blob = {"name": name, "description": description, "env": environment(), "source": source_digest(),
-            "args": shapes, "tree": tree}
+    blob = {"name": name, "function": function_digest(fn), "description": description, "env": environment(),
+            "source": source_digest(), "args": shapes, "tree": tree}
     if is_sharded(args):  # the devices and how each argument is split over them
         blob["shardings"] = [[len(x.sharding.device_set), str(getattr(x.sharding, "spec", x.sharding))]
                              if isinstance(x, jax.Array) else None for x in jax.tree_util.tree_leaves(args)]
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
-def artefact_path(cache_dir: str, name: str, description: dict, args) -> pathlib.Path:
-    """Where :func:`cached_jit` stores the trace of ``name`` for ``args``."""
-    return pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(name, description, args)}.jaxexp"
+ARTEFACT_NAME = re.compile(r"[A-Za-z0-9_.-]+-[0-9a-f]{32}\.jaxexp")
+"""What an artefact's file name looks like: ``{name}-{key}.jaxexp``, no folder."""
+
+
+def artefact_path(cache_dir: str, fn, name: str, description: dict, args) -> pathlib.Path:
+    """Where :func:`cached_jit` stores the trace of ``fn`` (called ``name``) for ``args``."""
+    return pathlib.Path(cache_dir) / SUBDIR / f"{name}-{cache_key(fn, name, description, args)}.jaxexp"
 
 
 def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None, preloaded=None):
@@ -174,7 +255,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
     if sharded:
         leaves = _place_beside(leaves, replicated)
     specs = [_spec(x, sharded) for x in leaves]
-    path = artefact_path(cache_dir, name, description, args)
+    path = artefact_path(cache_dir, fn, name, description, args)
     out_tree = None
 
     def flat(*xs):
@@ -196,9 +277,14 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
     if exported is None:
         status = "exported"
         exported = jax.export.export(jax.jit(flat))(*specs)
-        _save_out_tree(path, out_tree)  # first: an artefact on disk always has its tree
-        with atomic_path(path) as tmp:
-            tmp.write_bytes(exported.serialize())
+        try:
+            _save_out_tree(path, out_tree)  # first: an artefact on disk always has its tree
+        except TypeError as err:  # an output this cache cannot describe: used now, not stored
+            warnings.warn(f"{name}: the traced function is not stored ({err})", stacklevel=2)
+            status = "jit"
+        else:
+            with atomic_path(path) as tmp:
+                tmp.write_bytes(exported.serialize())
     call_flat = jax.jit(exported.call)
     dtypes = [s.dtype for s in specs]
 
@@ -232,14 +318,93 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
     return call, status
 
 
+TREE_SUFFIX = ".tree.json"
+TREE_FORMAT = 1
+_BUILTIN_NODES = {"tuple": tuple, "list": list, "dict": dict, "None": type(None)}
+
+
+def _json_data(x):
+    """``x`` (a pytree node's auxiliary data) as JSON with tuples tagged, or TypeError."""
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return x
+    if isinstance(x, (tuple, list)):
+        return {"tuple" if isinstance(x, tuple) else "list": [_json_data(v) for v in x]}
+    raise TypeError(f"pytree auxiliary data of type {type(x).__name__} cannot be stored as JSON")
+
+
+def _from_json_data(x):
+    if isinstance(x, dict):
+        (kind, items), = x.items()
+        if kind not in ("tuple", "list"):
+            raise ValueError(f"unknown auxiliary data kind {kind!r}")
+        values = [_from_json_data(v) for v in items]
+        return tuple(values) if kind == "tuple" else values
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return x
+    raise ValueError(f"unexpected auxiliary data {x!r}")
+
+
+def tree_to_json(treedef) -> dict:
+    """A pytree structure as JSON (see the module docstring); TypeError if a node cannot be."""
+    data = treedef.node_data()
+    if data is None:
+        return {"leaf": True}
+    typ, aux = data
+    names = {v: k for k, v in _BUILTIN_NODES.items()}
+    kind = names.get(typ, f"{typ.__module__}:{typ.__qualname__}")
+    if kind not in _BUILTIN_NODES and "<locals>" in typ.__qualname__:
+        raise TypeError(f"the pytree node {typ.__qualname__} is defined inside a function: it cannot be named")
+    return {"node": kind, "aux": _json_data(aux), "children": [tree_to_json(c) for c in treedef.children()]}
+
+
+def _node_type(kind: str):
+    """The class a stored node names: a builtin container, or a class of a module that is
+    already imported (nothing is imported, nothing called)."""
+    if kind in _BUILTIN_NODES:
+        return _BUILTIN_NODES[kind]
+    module, _, qualname = kind.partition(":")
+    obj = sys.modules.get(module)
+    if obj is None:
+        raise ValueError(f"the pytree node {kind} names a module that is not imported")
+    for part in qualname.split("."):
+        obj = getattr(obj, part, None)
+    if not isinstance(obj, type):
+        raise ValueError(f"the pytree node {kind} is not a class")
+    return obj
+
+
+def tree_from_json(obj) -> jax.tree_util.PyTreeDef:
+    """The pytree structure :func:`tree_to_json` stored (ValueError if it names anything else)."""
+    if obj == {"leaf": True}:
+        return jax.tree_util.tree_structure(0)
+    if not isinstance(obj, dict) or set(obj) != {"node", "aux", "children"}:
+        raise ValueError("not a stored pytree structure")
+    children = [tree_from_json(c) for c in obj["children"]]
+    node = (_node_type(obj["node"]), _from_json_data(obj["aux"]))
+    return jax.tree_util.PyTreeDef.from_node_data_and_children(jax.tree_util.default_registry, node, children)
+
+
 def _save_out_tree(path: pathlib.Path, out_tree) -> None:
-    with atomic_path(path.with_suffix(".tree")) as tmp:
-        tmp.write_bytes(pickle.dumps(out_tree))
+    text = json.dumps({"format": TREE_FORMAT, "key": path.stem.rpartition("-")[2], "out_tree": tree_to_json(out_tree)})
+    with atomic_path(pathlib.Path(str(path) + TREE_SUFFIX)) as tmp:
+        tmp.write_text(text)
 
 
 def _read_artefact(path: pathlib.Path):
-    """``(exported, out_tree)``: the stored trace at ``path`` and its output tree."""
-    return jax.export.deserialize(bytearray(path.read_bytes())), pickle.loads(path.with_suffix(".tree").read_bytes())
+    """``(exported, out_tree)``: the stored trace at ``path`` and its output tree, checked
+    against each other and against the key in ``path``'s name (ValueError where they differ)."""
+    if not ARTEFACT_NAME.fullmatch(path.name):
+        raise ValueError(f"{path.name} is not an artefact name")
+    stored = json.loads(pathlib.Path(str(path) + TREE_SUFFIX).read_text())
+    if not isinstance(stored, dict) or stored.get("format") != TREE_FORMAT:
+        raise ValueError("unknown output-tree format")
+    if stored.get("key") != path.stem.rpartition("-")[2]:
+        raise ValueError("the output tree was stored under another key")
+    out_tree = tree_from_json(stored["out_tree"])
+    exported = jax.export.deserialize(bytearray(path.read_bytes()))
+    if out_tree.num_leaves != len(exported.out_avals):
+        raise ValueError(f"the output tree has {out_tree.num_leaves} leaves, the program {len(exported.out_avals)}")
+    return exported, out_tree
 
 
 REMEMBERED = "last-run-{}.json"
@@ -298,10 +463,13 @@ def remembered(cache_dir: str | None, key: str) -> pathlib.Path | None:
         return None
     note = pathlib.Path(cache_dir) / SUBDIR / REMEMBERED.format(key)
     try:
-        path = note.parent / json.loads(note.read_text())["artefact"]
+        name = json.loads(note.read_text())["artefact"]
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    return path if path.exists() else None
+    if not isinstance(name, str) or not ARTEFACT_NAME.fullmatch(name):  # a bare artefact name, no folder
+        return None
+    path = note.parent / name
+    return path if path.is_file() else None
 
 
 class LazyCachedJit:
@@ -345,7 +513,7 @@ class LazyCachedJit:
         if self._call is not None or self._prefetch is not None or not self._cache_dir or is_sharded(example_args):
             return
         result = {}
-        if preloaded is not None and preloaded.path != artefact_path(self._cache_dir, self._name, self._description,
+        if preloaded is not None and preloaded.path != artefact_path(self._cache_dir, self._fn, self._name, self._description,
                                                                      example_args):
             preloaded = None
 
