@@ -187,16 +187,17 @@ def unflatten_params(policy: TrackingPolicy, arrays: dict[str, np.ndarray]) -> d
 
 
 def save_policy(folder, policy: TrackingPolicy, params, meta: dict | None = None) -> None:
-    """Write ``folder/policy.json`` (the config, plus ``meta``) and ``folder/policy_params.npz``
-    (arrays only: loading runs no code), each atomically."""
-    from mjx_finger.io_utils import atomic_path, write_json
+    """Write ``folder/policy_params.npz`` (arrays only: loading runs no code) and then
+    ``folder/policy.json`` (the config, ``meta`` and the weights file's sha256), each atomically."""
+    from mjx_finger.io_utils import atomic_path, sha256_file, write_json
 
     folder = pathlib.Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     with atomic_path(folder / POLICY_PARAMS) as tmp:
         with open(tmp, "wb") as f:
             np.savez(f, **flatten_params(params))
-    write_json(folder / POLICY_CONFIG, {**policy.config(), "meta": meta or {}})
+    write_json(folder / POLICY_CONFIG, {**policy.config(), "params_sha256": sha256_file(folder / POLICY_PARAMS),
+                                        "meta": meta or {}})
 
 
 def load_policy(folder) -> tuple[TrackingPolicy, dict, dict]:
@@ -206,9 +207,16 @@ def load_policy(folder) -> tuple[TrackingPolicy, dict, dict]:
     if not cfg_path.is_file() or not par_path.is_file():
         raise PolicyError(f"{folder} is not a policy folder: it needs {POLICY_CONFIG} and {POLICY_PARAMS} "
                           "(python -m train policy --out DIR writes them; the shipped one is models/policy)")
+    from mjx_finger.io_utils import sha256_file
+
     try:
         config = json.loads(cfg_path.read_text())
         meta = config.pop("meta", {})
+        digest = config.pop("params_sha256", None)
+        if digest != sha256_file(par_path):
+            raise PolicyError(f"{POLICY_PARAMS} in {folder} is not the weights {POLICY_CONFIG} was written with "
+                              + ("(no params_sha256 recorded)" if digest is None else "(its sha256 differs)")
+                              + ": save the policy again with save_policy, or use the folder it came from")
         policy = TrackingPolicy.from_config(config)
         with np.load(par_path, allow_pickle=False) as data:
             params = unflatten_params(policy, dict(data))

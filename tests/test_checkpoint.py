@@ -85,6 +85,29 @@ def test_a_mismatched_or_torn_checkpoint_is_refused(tmp_path):
         checkpoint.save(tmp_path / "c", {"bad": np.array([object()])})
 
 
+def test_a_save_interrupted_between_its_renames_resumes_from_the_checkpoint_before(tmp_path):
+    from mjx_finger.train import checkpoint
+
+    state, opt, params = _state()
+    templates = {"opt_state": opt.init(params)}
+    checkpoint.save(tmp_path, dict(state, step=1))
+    checkpoint.save(tmp_path, dict(state, step=2))  # step 1 is kept as the previous one
+    assert checkpoint.load(tmp_path, templates=templates)["step"] == 2
+    # a third save killed after its arrays' rename, before its JSON's: the pair is torn
+    (tmp_path / "c").mkdir()
+    checkpoint.save(tmp_path / "c", dict(state, step=3, count=np.int32(9)))
+    checkpoint._keep_previous(tmp_path, "checkpoint")  # what the third save did first
+    (tmp_path / "c" / "checkpoint.npz").replace(tmp_path / "checkpoint.npz")
+    with pytest.warns(UserWarning, match="torn"):
+        back = checkpoint.load(tmp_path, templates=templates)
+    assert back["step"] == 2  # the last good checkpoint, not a refusal and not a mix
+    # with no good previous pair the torn one is refused as before
+    for f in checkpoint.paths(tmp_path, checkpoint.PREVIOUS.format("checkpoint")):
+        f.unlink()
+    with pytest.raises(checkpoint.CheckpointError, match="do not belong together"):
+        checkpoint.load(tmp_path, templates=templates)
+
+
 def _old_pickle(path, marker):
     with open(path, "wb") as f:
         pickle.dump({"step": 1, "trap": _Trap(marker)}, f)

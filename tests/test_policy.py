@@ -127,6 +127,12 @@ def test_policy_files_round_trip_and_bad_folders_are_clear_errors(small_policy, 
         np.testing.assert_array_equal(np.asarray(a), b)
     with pytest.raises(PolicyError, match="not a policy folder"):
         load_policy(tmp_path)
+    # the weights are tied to their policy.json by a hash: other weights of the same shapes are refused
+    save_policy(tmp_path / "q", policy, jax.tree_util.tree_map(lambda x: x + 1.0, params))
+    (tmp_path / "q" / "policy_params.npz").replace(tmp_path / "p" / "policy_params.npz")
+    with pytest.raises(PolicyError, match="sha256 differs"):
+        load_policy(tmp_path / "p")
+    save_policy(tmp_path / "p", policy, params, meta={"note": "test"})
     cfg = json.loads((tmp_path / "p" / "policy.json").read_text())
     cfg["hidden"] = 7
     (tmp_path / "p" / "policy.json").write_text(json.dumps(cfg))

@@ -187,3 +187,28 @@ def test_the_study_command_writes_the_verdicts(tmp_path):
     rows = json.loads((tmp_path / "out" / "verdicts.json").read_text())
     assert rows[0]["verdict"] == "cannot" and rows[0]["folder"] == "fs_fp_cut"
     assert "1 of 1 variants decided" in res.stdout
+
+
+def test_the_batched_rollouts_are_the_replays_steps_and_the_tension_optimiser_goes_deeper():
+    """The tension optimisation's batched C rollouts give exactly the steps of the replay's Python
+    loop (so a press it finds replays from its files), and a few iterations from a weak start
+    push the key further down."""
+    import mujoco
+
+    from mjx_finger.model import load_model
+    from mjx_finger.press import trajectory
+    from mjx_finger.press.controller import rest_state
+    from mjx_finger.press.study import rest_posture_rad
+
+    m = load_model(piano_key=True)
+    qpos0, qvel0 = rest_state(m, rest_posture_rad())
+    T = 300
+    ctrl = np.tile([4.0, 4.0, 4.0, 1.0], (T, 1))
+    seed = trajectory.open_loop(m, qpos0, qvel0, ctrl)
+    qpos, depth = trajectory._batched(m, [mujoco.MjData(m)], qpos0, qvel0, np.stack([ctrl, 2 * ctrl]))
+    np.testing.assert_array_equal(qpos[0], seed.qpos)
+    np.testing.assert_array_equal(depth[0], seed.key_depth_m)
+    config = trajectory.TrajectoryConfig(knots=4, windows_s=(0.1,), max_iter=3, after_deepest_s=0.6)
+    rec, pressed = trajectory.optimise_tensions(m, qpos0, qvel0, seed, lambda r: False, config)
+    assert not pressed and rec.key_depth_m.max() > seed.key_depth_m.max() + 1e-3
+    assert np.all(rec.ctrl_n >= 0) and np.all(rec.ctrl_n <= 40.0 + 1e-9)

@@ -65,7 +65,7 @@ class Certificate:
     best_tensions_n: list | None
     wall_s: float
     ranked: tuple = dataclasses.field(default=(), repr=False, compare=False)
-    """The grid's bounds (:class:`bound.KeyBound`) at the deepest key level, largest first."""
+    """The grid's bounds (:class:`bound.KeyBound`), every key depth, largest first."""
 
     @property
     def proven(self) -> bool:
@@ -130,20 +130,9 @@ def certify(m: mujoco.MjModel, hold_fraction: float = 0.95, config: CertificateC
         postures, spacing = np.asarray(postures, dtype=float).reshape(-1, 3), float("nan")
     bounds = [bound.key_force_bound(m, q) for q in postures]
     best = max(bounds, key=lambda b: b.force_n, default=None)
-    full = float(-m.jnt_range[m.joint("key").id][0])
-    deepest = [b for b in bounds if _depth_of(m, b.q_rad) >= full - 1e-6]
     return Certificate(bound_n=0.0 if best is None else best.force_n, need_n=need_n(m, hold_fraction),
                        spacing_deg=spacing, postures=len(postures),
                        best_posture_deg=None if best is None else np.degrees(best.q_rad).round(3).tolist(),
                        best_tensions_n=None if best is None else np.round(best.tensions_n, 4).tolist(),
                        wall_s=time.perf_counter() - t0,
-                       ranked=tuple(sorted(deepest, key=lambda b: -b.force_n)))
-
-
-def _depth_of(m: mujoco.MjModel, q_rad) -> float:
-    """How deep the key is where the pad's lowest point touches it at posture ``q_rad`` (m)."""
-    d = mujoco.MjData(m)
-    d.qpos[[m.joint(j).qposadr[0] for j in C.JOINTS]] = q_rad
-    mujoco.mj_kinematics(m, d)
-    pad = m.geom("fingertip_pad")
-    return float(C.KEY_TOP_Z_M - (d.geom_xpos[pad.id][2] - pad.size[0]))
+                       ranked=tuple(sorted(bounds, key=lambda b: -b.force_n)))

@@ -5,19 +5,24 @@ for >= ``HOLD_S`` and released (back above ``RELEASED_FRACTION`` of its stroke a
 every tension within its actuator's limits.  The posture
 and the muscles are the search's to choose:
 
-1. **Where to press**: the static bound's pressing postures (:func:`bound.pressing_postures`:
-   the pad on the key at the bottom of its stroke, within the variant's joint ranges), best
-   first, kept at least ``min_separation_deg`` apart, those whose bound is below the key's
-   need dropped.
+1. **Where to press**: the certificate's pressing postures (the pad on the key top with the
+   key at 95-100 % of its stroke, within the variant's joint ranges), best first, kept at least
+   ``min_separation_deg`` apart, those whose bound is below the key's need dropped.
 2. **How**: for each posture, controller settings from :data:`CONFIGS` (approach over a lift or
    straight, posture or key-force control on the key, gains); each a C-MuJoCo rollout of
-   :func:`controller.simulate_press` (about 0.5-1.5 s of CPU), stopped at the first press.
-3. **Refine**: if none pressed, a random local search around the best attempt (posture, key
-   force, gains, how far the reference leans past the key), scored by the longest hold, then
-   the deepest key.
+   :func:`controller.simulate_press` (about 0.5-3 s of CPU), stopped at the first press.  The
+   first ``first_approaches`` settings at every posture come first.
+3. **Tensions**: if none pressed, the tensions themselves optimised (:mod:`trajectory`: bounded
+   least squares over a few knots per tendon), from the deepest attempts at different postures
+   (``tension_seeds`` of them): where a weak finger's controller saturates on the way, another
+   schedule of the same tendons may still get to the bottom.
+4. The other settings of :data:`CONFIGS` at every posture.
+5. **Refine**: if still none pressed, a random local search around the best controller attempt
+   (posture, key force, gains, how far the reference leans past the key), scored by the longest
+   hold, then the deepest key.
 
 Everything here is C MuJoCo and small linear programmes: no compilation, so a variant costs
-seconds to a minute or two, and the press found is a record of the tensions actually applied.
+seconds to a few minutes, and the press found is a record of the tensions actually applied.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ import numpy as np
 from mjx_finger import constants as C
 from mjx_finger import inverse
 from mjx_finger.press import bound
+from mjx_finger.press import trajectory
 from mjx_finger.press.controller import (PressPlan, PressRecord, PressTiming, longest_hold_s, simulate_press)
 
 HOLD_FRACTION = 0.95
@@ -76,9 +82,15 @@ class SearchConfig:
     postures: int = 8
     """How many of the best pressing postures to try."""
     min_separation_deg: float = 15.0
+    first_approaches: int = 2
+    """The approaches of :data:`CONFIGS` tried at every posture before the tensions are optimised
+    (the rest come after)."""
+    tension_seeds: int = 3
+    """How many of the deepest attempts (at different postures) the tension optimisation starts from."""
+    trajectory_config: trajectory.TrajectoryConfig = trajectory.TrajectoryConfig()
     refine_rounds: int = 12
     """Rounds of the local search after the first pass (4 rollouts a round)."""
-    time_budget_s: float = 150.0
+    time_budget_s: float = 360.0
     """Stop searching this variant after this long (s of wall time)."""
     seed: int = 0
     hold_margin_s: float = 0.0005
@@ -98,7 +110,21 @@ class Attempt:
     released: bool
     key_force_target_n: float
     stage: str
-    """``"posture"`` (the first pass over postures and approaches) or ``"refine"``."""
+    """``"posture"`` (the first pass over postures and approaches), ``"tensions"`` (the tensions
+    optimised) or ``"refine"``."""
+
+    @property
+    def hold_posture_rad(self) -> np.ndarray:
+        """``[3]`` the finger's posture in the middle of the longest hold (else where the key went
+        deepest)."""
+        full = self.record.key_depth_m >= HOLD_FRACTION * self.record.stroke_m
+        best = (0, int(np.argmax(self.record.key_depth_m)))
+        run = 0
+        for i, f in enumerate(full):
+            run = run + 1 if f else 0
+            if run > best[0]:
+                best = (run, i - run // 2)
+        return self.record.qpos[best[1], :3].copy()
 
     @property
     def score(self) -> float:
@@ -134,18 +160,19 @@ def lifted_posture(m: mujoco.MjModel, q_rad, lift_m: float):
 
 
 def approach_waypoints(m: mujoco.MjModel, q_rest, q_press, how: Approach, descent_points: int = 6):
-    """``([K, 3] waypoints, descent_points)`` for :class:`controller.PressPlan`, or None."""
-    way = []
-    if how.lift:
-        up = lifted_posture(m, q_rest, how.high_m)
-        if up is not None:
-            way.append(up)
-    for i in range(descent_points):
-        q = lifted_posture(m, q_press, how.high_m * (1 - i / descent_points))
-        if q is None:
-            return None
-        way.append(q)
-    return np.array(way), descent_points
+    """``([K, 3] waypoints, descent_points)`` for :class:`controller.PressPlan`, or None.  The
+    descent starts ``how.high_m`` above the pressing posture, or lower where the finger cannot
+    reach that high with the distal phalanx at the same angle (down to a quarter of it)."""
+    for high_m in how.high_m * np.array([1.0, 0.75, 0.5, 0.25]):
+        way = []
+        if how.lift:
+            up = lifted_posture(m, q_rest, high_m)
+            if up is not None:
+                way.append(up)
+        descent = [lifted_posture(m, q_press, high_m * (1 - i / descent_points)) for i in range(descent_points)]
+        if all(q is not None for q in descent):
+            return np.array(way + descent), descent_points
+    return None
 
 
 def limit_sides(m: mujoco.MjModel, q_rad, tol_rad: float = 1e-4) -> np.ndarray:
@@ -177,6 +204,12 @@ def best_postures(m: mujoco.MjModel, need_n: float, count: int, min_separation_d
     return out
 
 
+def _judge(m, plan: PressPlan, rec: PressRecord, force_n: float, stage: str) -> Attempt:
+    held = longest_hold_s(rec.key_depth_m, rec.stroke_m, m.opt.timestep, HOLD_FRACTION)
+    released = bool(len(rec.key_depth_m)) and rec.key_depth_m[-1] <= RELEASED_FRACTION * rec.stroke_m
+    return Attempt(plan, rec, held, float(rec.key_depth_m.max(initial=0.0)), released, force_n, stage)
+
+
 def _rollout(m, qpos0, qvel0, plan: PressPlan, force_n: float, stage: str, margin_s: float) -> Attempt:
     def hold(q):
         t = bound.tensions_for_key_force(m, q, force_n)
@@ -185,10 +218,7 @@ def _rollout(m, qpos0, qvel0, plan: PressPlan, force_n: float, stage: str, margi
             t = b.tensions_n if b.feasible else None
         return t
 
-    rec = simulate_press(m, plan, qpos0, qvel0, hold_tensions=hold)
-    held = longest_hold_s(rec.key_depth_m, rec.stroke_m, m.opt.timestep, HOLD_FRACTION)
-    released = bool(len(rec.key_depth_m)) and rec.key_depth_m[-1] <= RELEASED_FRACTION * rec.stroke_m
-    return Attempt(plan, rec, held, float(rec.key_depth_m.max(initial=0.0)), released, force_n, stage)
+    return _judge(m, plan, simulate_press(m, plan, qpos0, qvel0, hold_tensions=hold), force_n, stage)
 
 
 def make_plan(m, q_rest, b: bound.KeyBound, how: Approach, timing: PressTiming, force_n: float | None = None,
@@ -204,6 +234,22 @@ def make_plan(m, q_rest, b: bound.KeyBound, how: Approach, timing: PressTiming, 
                      contact_mode=how.contact_mode, min_pace=how.min_pace, timing=timing, **changes)
 
 
+def _judged(m, rec: PressRecord) -> tuple[float, bool]:
+    """``(held_s, released)`` of a record, as :func:`is_press` takes them."""
+    a = _judge(m, None, rec, 0.0, "")
+    return a.held_s, a.released
+
+
+def _tension_seeds(attempts: list[Attempt], count: int) -> list[Attempt]:
+    """The deepest attempts, one per pressing posture, deepest first."""
+    per_posture: dict = {}
+    for a in attempts:
+        k = tuple(np.round(a.plan.q_press_rad, 4))
+        if k not in per_posture or a.depth_max_m > per_posture[k].depth_max_m:
+            per_posture[k] = a
+    return sorted(per_posture.values(), key=lambda a: -a.depth_max_m)[:count]
+
+
 def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchConfig = SearchConfig(),
                  progress_fn: Callable[[int, Attempt], None] | None = None, ranked=None) -> SearchResult:
     """Look for a keystroke of model ``m`` (the variant, with the key) from ``(qpos0, qvel0)``.
@@ -217,9 +263,13 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
     best: Attempt | None = None
     n = 0
 
+    attempts: list[Attempt] = []
+
     def consider(a: Attempt) -> bool:
         nonlocal best, n
         n += 1
+        if a.stage == "posture":
+            attempts.append(a)
         if best is None or a.score > best.score:
             best = a
         if progress_fn is not None:
@@ -231,21 +281,42 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
 
     candidates = best_postures(m, need_n, config.postures, config.min_separation_deg, ranked)
     found: dict | None = None
-    for how in CONFIGS:
-        for b in candidates:
-            if out_of_time():
-                break
-            force = key_force_target_n(b.force_n, need_n)
-            plan = make_plan(m, q_rest, b, how, config.timing)
-            if plan is None:
-                continue
-            a = _rollout(m, qpos0, qvel0, plan, force, "posture", config.hold_margin_s)
-            if consider(a):
-                return SearchResult(a, a, n, time.perf_counter() - t0)
-            found = found if found is not None and found["score"] >= a.score else {"score": a.score, "bound": b,
-                                                                                     "how": how, "force": force}
-    if found is None:
-        return SearchResult(None, best, n, time.perf_counter() - t0)
+
+    def posture_pass(approaches) -> Attempt | None:
+        nonlocal found
+        for how in approaches:
+            for b in candidates:
+                if out_of_time():
+                    return None
+                force = key_force_target_n(b.force_n, need_n)
+                plan = make_plan(m, q_rest, b, how, config.timing)
+                if plan is None:
+                    continue
+                a = _rollout(m, qpos0, qvel0, plan, force, "posture", config.hold_margin_s)
+                if consider(a):
+                    return a
+                if found is None or a.score > found["score"]:
+                    found = {"score": a.score, "bound": b, "how": how, "force": force}
+        return None
+
+    def done(a: Attempt | None) -> SearchResult:
+        return SearchResult(a, a if a is not None else best, n, time.perf_counter() - t0)
+
+    pressed = posture_pass(CONFIGS[:config.first_approaches])
+    if pressed is not None or out_of_time() or found is None:
+        return done(pressed)
+    for seed in _tension_seeds(attempts, config.tension_seeds):
+        if out_of_time():
+            return done(None)
+        record, _ = trajectory.optimise_tensions(
+            m, qpos0, qvel0, seed.record, lambda r: is_press(*_judged(m, r), config.hold_margin_s),
+            config.trajectory_config, deadline_s=t0 + config.time_budget_s)
+        a = _judge(m, seed.plan, record, seed.key_force_target_n, "tensions")
+        if consider(a):
+            return done(a)
+    pressed = posture_pass(CONFIGS[config.first_approaches:])
+    if pressed is not None or out_of_time():
+        return done(pressed)
     rng = np.random.default_rng(config.seed)
     centre = dict(found)
     centre_score = found["score"]

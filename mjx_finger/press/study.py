@@ -105,7 +105,7 @@ def decide_variant(variant: dict, folder: pathlib.Path, config: PressStudyConfig
                         "decided_by": f"search ({res.pressed.stage})" if ok else None,
                         "key_depth_max_m": round(float(rep.key_depth_m.max()), 6), "held_s": round(rep.held_s, 4),
                         "final_loss": round(float(max(0.0, search.HOLD_S - rep.held_s)), 6),
-                        "press_posture_deg": np.degrees(res.pressed.plan.q_press_rad).round(3).tolist(),
+                        "press_posture_deg": np.degrees(res.pressed.hold_posture_rad).round(3).tolist(),
                         "key_force_target_n": round(res.pressed.key_force_target_n, 4),
                         "evidence": (f"replayed from the files: key at >= {config.hold_fraction:.0%} of its stroke "
                                      f"for {rep.held_s:.3f} s, then released" if ok else

@@ -39,9 +39,10 @@ def parse_args(argv=None, prog: str = "python -m train"):
                          "pretrained on them; the spline's default), default (the controller's own: the thesis' "
                          "all-ones CTRNN, a random neural network from --seed; the networks' default) or "
                          "constant (the spline at 2 N)")
-    ap.add_argument("--seeds", type=int, default=1,
+    ap.add_argument("--seeds", type=int, default=None,
                     help="multi-start: train K starts together as one batch (jax.vmap; the controller's default "
-                         "start and K-1 random ones drawn from --seed) and keep the best (default 1: one run)")
+                         "start and K-1 random ones drawn from --seed) and keep the best (default: the task's "
+                         "recipe, mjx_finger/train/recipes.py, else 1: one run)")
     ap.add_argument("--devices", type=int, default=None,
                     help="with --seeds: split the starts over this many devices (default: all JAX sees)")
     ap.add_argument("--time-budget", type=float, default=None, dest="time_budget_s",
@@ -106,8 +107,17 @@ def main(argv=None, prog: str = "python -m train") -> int:
     from mjx_finger.train.loop import TrainConfig, TrainingError, train
     from mjx_finger.train.multistart import train_multistart
 
-    config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=args.loss,
-                         steps=args.steps, seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
+    from mjx_finger.train.recipes import apply_recipe
+
+    chosen, note = apply_recipe(args.task, args.controller, seeds=args.seeds, steps=args.steps,
+                                time_budget_s=args.time_budget_s, loss=args.loss)
+    if note is not None and not args.resume:
+        print(note)
+    if args.resume:  # a resumed run continues what it was started with
+        chosen = {"seeds": 1 if args.seeds is None else args.seeds, "steps": args.steps,
+                  "time_budget_s": args.time_budget_s, "loss": args.loss}
+    config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=chosen["loss"],
+                         steps=chosen["steps"], seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
                          refsafe=args.refsafe, knots_per_s=args.knots_per_s, reference=args.reference,
                          curriculum_stages=args.curriculum_stages, init=args.init, tol=args.tol,
                          checkpoint_every=args.checkpoint_every, video=not args.no_video,
@@ -117,11 +127,11 @@ def main(argv=None, prog: str = "python -m train") -> int:
                          gradient=args.gradient, fixed_tendons=args.fixed_tendons,
                          damping_scale=args.damping_scale, mass_scale=args.mass_scale)
     try:
-        if args.seeds != 1 or args.devices is not None or args.time_budget_s is not None:
+        if chosen["seeds"] != 1 or args.devices is not None or chosen["time_budget_s"] is not None:
             if args.resume:
                 raise ValueError("--resume continues a single run; a multi-start run (--seeds) starts afresh")
-            metrics = train_multistart(config, n_starts=args.seeds, n_devices=args.devices,
-                                       progress=not args.quiet, time_budget_s=args.time_budget_s)
+            metrics = train_multistart(config, n_starts=chosen["seeds"], n_devices=args.devices,
+                                       progress=not args.quiet, time_budget_s=chosen["time_budget_s"])
         else:
             metrics = train(config, resume=args.resume, progress=not args.quiet)
     except (TaskError, ModelError, TrainingError, ValueError) as err:

@@ -13,7 +13,10 @@ refuses a checkpoint whose structure differs.
 
 Both files are written to temporary names and renamed; the JSON (written last)
 holds the digest of the arrays file, so a kill between the two renames is
-reported as a mismatched pair rather than read as a mixed checkpoint.
+detected as a mismatched pair rather than read as a mixed checkpoint.  Before a save
+replaces a good pair, that pair is copied to ``STEM.previous.npz`` / ``.json``; a load
+that finds the current pair torn falls back to it (with a warning), so a kill costs
+one checkpoint interval, not the run.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import dataclasses
 import hashlib
 import json
 import pathlib
+import warnings
 
 import numpy as np
 
@@ -103,11 +107,36 @@ def save(directory, state: dict, stem: str = "checkpoint") -> None:
     arrays: dict[str, np.ndarray] = {}
     encoded = {k: _encode_value(v, arrays, k) for k, v in state.items()}
     npz, js = paths(directory, stem)
+    _keep_previous(directory, stem)
     with atomic_path(npz) as tmp:
         with open(tmp, "wb") as f:
             np.savez(f, **arrays)
         digest = hashlib.sha256(tmp.read_bytes()).hexdigest()
     write_json(js, {"format": FORMAT, "arrays_sha256": digest, "state": encoded})
+
+
+PREVIOUS = "{}.previous"
+"""The stem of the last good checkpoint before the current one."""
+
+
+def _pair_ok(directory, stem: str) -> bool:
+    npz, js = paths(directory, stem)
+    try:
+        return hashlib.sha256(npz.read_bytes()).hexdigest() == json.loads(js.read_text()).get("arrays_sha256")
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _keep_previous(directory, stem: str) -> None:
+    """Copy a good current pair to the previous slot (arrays first, the JSON last: a kill here
+    leaves the current pair as it was)."""
+    if not _pair_ok(directory, stem):
+        return
+    (npz, js), (pnpz, pjs) = paths(directory, stem), paths(directory, PREVIOUS.format(stem))
+    with atomic_path(pnpz) as tmp:
+        tmp.write_bytes(npz.read_bytes())
+    with atomic_path(pjs) as tmp:
+        tmp.write_text(js.read_text())
 
 
 def _decode(x, arrays):
@@ -123,12 +152,22 @@ def _decode(x, arrays):
 def load(directory, stem: str = "checkpoint", templates: dict | None = None) -> dict:
     """The state :func:`save` wrote.  Entries saved as pytrees other than plain data
     are rebuilt on ``templates[key]``'s structure; arrays keep the dtype they were saved with;
-    raise :class:`CheckpointError` on a missing, old, damaged or mismatched checkpoint."""
+    raise :class:`CheckpointError` on a missing, old, damaged or mismatched checkpoint.  A torn
+    pair (a save interrupted between its two renames) gives the previous checkpoint, if good."""
+    directory = pathlib.Path(directory)
+    refuse_pickle(directory, stem)
+    previous = PREVIOUS.format(stem)
+    if not _pair_ok(directory, stem) and _pair_ok(directory, previous):
+        warnings.warn(f"the checkpoint {stem} in {directory} is torn (a save was interrupted): resuming from the "
+                      "one before it", stacklevel=2)
+        return _load_pair(directory, previous, templates)
+    return _load_pair(directory, stem, templates)
+
+
+def _load_pair(directory: pathlib.Path, stem: str, templates: dict | None) -> dict:
     import jax
 
     templates = templates or {}
-    directory = pathlib.Path(directory)
-    refuse_pickle(directory, stem)
     npz, js = paths(directory, stem)
     if not (npz.is_file() and js.is_file()):
         raise CheckpointError(f"no checkpoint in {directory} ({npz.name} + {js.name})")
