@@ -131,19 +131,26 @@ def test_keystroke_gradient_matches_finite_differences_in_contact_with_the_key()
     assert abs(directional - fd) <= 1e-5 * abs(fd), (directional, fd)
 
 
+IDENTIFICATION_RTOL = 7e-7
+"""About 10x the measured agreement of the identification gradient with central differences (4.0e-8, 6.9e-8)."""
+
+
 @pytest.mark.skipif(not (SHARED / "physical" / "grasp").is_dir(), reason="../shared/physical not present")
 def test_identification_gradient_matches_finite_differences():
     """Reverse mode through the replay of one recording w.r.t. the identified parameters."""
     flat0, losses = G.sysid_problem(["reverse"], n_recordings=1)
     value, grad = compiled_value_and_grad(losses["reverse"])
     rs = np.random.RandomState(2)
-    v = rs.randn(flat0.size)
-    v /= np.linalg.norm(v)
     flat = np.asarray(flat0)
-    directional = float(np.asarray(grad(jnp.asarray(flat))) @ v)
-    fd = central_difference(value, flat, v, 1e-5)
-    print(f"identification: reverse {directional:+.10e}, FD(1e-5) {fd:+.10e}")
-    assert abs(directional - fd) <= 1e-4 * abs(fd), (directional, fd)
+    g = np.asarray(grad(jnp.asarray(flat)))
+    for _ in range(2):  # two random directions
+        v = rs.randn(flat0.size)
+        v /= np.linalg.norm(v)
+        directional = float(g @ v)
+        fd = central_difference(value, flat, v, 1e-5)
+        print(f"identification: reverse {directional:+.10e}, FD(1e-5) {fd:+.10e}, "
+              f"relative {abs(directional - fd) / abs(fd):.1e}")
+        assert abs(directional - fd) <= IDENTIFICATION_RTOL * abs(fd), (directional, fd)
 
 
 @pytest.mark.parametrize("mode", ["forward", "reverse"])

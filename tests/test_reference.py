@@ -251,6 +251,10 @@ def test_thesis_tendon_torques_and_piano_key():
     np.testing.assert_allclose(R.generalized_force(start, jnp.zeros(4), "thesis_faithful"), 0.0)
 
 
+ODEINT_RTOL = 2e-3
+"""About 2x the measured worst error of ``test_gradient_through_odeint`` (9.6e-4: two adaptive solves)."""
+
+
 def test_gradient_through_odeint():
     forces = R.constant_forces([0.0, 0.5, 2.0, 0.5], 0.02, DT)
 
@@ -260,8 +264,13 @@ def test_gradient_through_odeint():
 
     loss = jax.jit(loss)
     g = jax.jit(jax.grad(loss))(forces)
-    e = jnp.zeros_like(forces).at[5, 2].set(1.0)
     h = 1e-4
-    fd = (loss(forces + h * e) - loss(forces - h * e)) / (2 * h)
-    # adjoint vs central difference of two adaptive solves: agree to ~1e-4
-    assert float(g[5, 2]) == pytest.approx(float(fd), rel=2e-3)
+    worst = 0.0
+    rng = np.random.default_rng(0)
+    for e in [jnp.zeros_like(forces).at[5, 2].set(1.0), jnp.zeros_like(forces).at[2, 0].set(1.0),
+              jnp.asarray(rng.normal(size=forces.shape))]:
+        fd = (loss(forces + h * e) - loss(forces - h * e)) / (2 * h)
+        worst = max(worst, abs(float(jnp.sum(g * e) - fd)) / abs(float(fd)))
+    # the adjoint vs central differences of two adaptive solves, two entries and a random direction
+    print(f"odeint adjoint vs central differences: worst relative error {worst:.2e}")
+    assert worst < ODEINT_RTOL

@@ -114,14 +114,29 @@ def test_gradients_are_finite_and_match_finite_differences(grad_setup):
     assert worst < 1e-3
 
 
+STRAIGHT_START_RTOL = 5e-8
+"""About 10x the measured error of the straight-start test (1.1e-9 at q = 0, 4.3e-9 pressed into the limits)."""
+
+
 def test_gradient_at_the_straight_start_pose_with_limits_active(grad_setup):
     """q = 0 (degenerate for wraps) and a pose pressed into the limits, 20 N on every tendon:
-    no NaN in the gradient w.r.t. the forces, the physical parameters or the start pose."""
-    forces, params, _, _, grad = grad_setup
+    no NaN in the gradient w.r.t. the forces, the physical parameters or the start pose, and the
+    force gradient agrees with central differences there."""
+    forces, params, _, loss, grad = grad_setup
+    rng = np.random.default_rng(3)
+    f0 = np.full(forces.shape, 20.0)
     for q0 in (np.zeros(3), np.deg2rad([84.5, 119.5, 99.5])):
-        g = grad(np.full(forces.shape, 20.0), params, jnp.asarray(q0))  # a strong dtype: no retrace
+        q0 = jnp.asarray(q0)  # a strong dtype: no retrace
+        g = grad(f0, params, q0)
         leaves = jax.tree_util.tree_leaves(g)
         assert leaves and all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
+        # and right there, not only finite: the force gradient against central differences
+        direction = rng.normal(size=forces.shape)
+        eps = 1e-4
+        fd = (loss(f0 + eps * direction, params, q0) - loss(f0 - eps * direction, params, q0)) / (2 * eps)
+        rel = abs(float(fd - jnp.sum(g[0] * direction))) / abs(float(fd))
+        print(f"q0 {np.degrees(np.asarray(q0)).round(1)} deg: gradient vs central differences {rel:.2e}")
+        assert rel < STRAIGHT_START_RTOL
 
 
 @pytest.mark.parametrize("forces, match", [

@@ -213,6 +213,10 @@ def test_trained_keystroke_writes_key_metrics(tmp_path, tiny_keystroke_study):
     assert 0.40 <= saved["time_to_full_press_s"] <= 0.65
     assert 9.0 <= saved["peak_key_force_n"] <= 11.0  # the spring: 9.5-10 N between 19 and 20 mm
     assert saved["fingertip_rmse_m"] < 0.002
+    # the training did something: the untrained start already presses (19.27 mm, 9.64 N), so the
+    # figures above alone cannot tell a trained run from its start; the loss must have fallen
+    losses = json.loads((out / "losses.json").read_text())
+    assert losses and saved["final_loss"] < losses[0] * (1 - 1e-3), (losses, saved["final_loss"])  # 2.1 % down
     # the unloaded comparison: the same path, no key, no depth term
     setup = build(TrainConfig(task="keystroke", out=str(tmp_path / "nokey"), dt_s=0.005, piano_key=False))
     assert setup.loss_spec == "tip+" + piano.EFFORT_WEIGHT_SPEC
@@ -249,7 +253,7 @@ def test_an_interrupted_study_resumes_to_the_same_numbers(tmp_path, monkeypatch)
     with pytest.raises(S.StudyInterrupted, match="interrupted by signal"):
         S.run_study(S.load_study(study_file), cut, **options)
     assert saves == [1, 2, 3]  # every step, and once more on the signal
-    (ckpt,) = cut.glob("checkpoint-*.json")
+    (ckpt,) = [p for p in cut.glob("checkpoint-*.json") if not p.name.endswith(".previous.json")]
     assert ckpt.with_suffix(".npz").exists() and not list(cut.glob("*.pkl"))
     assert not (cut / "study.json").exists() and not (cut / "intact" / "metrics.json").exists()
     assert not list(cut.rglob(".*tmp*")), "a temporary file was left behind"
