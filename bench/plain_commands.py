@@ -16,14 +16,13 @@ the command, the commit and the machine.  ``--parallel 2`` runs the CTRNN rows t
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import pathlib
 import subprocess
 import sys
 import time
 
-from mjx_finger.io_utils import provenance, write_json
+from mjx_finger.io_utils import ResultsExistError, new_results_path, provenance, refuse_overwrite, write_json
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
@@ -82,10 +81,10 @@ def main(argv=None) -> int:
                      else round(1e3 * m["init_fingertip_rmse_m"], 3)})
         print(f"{task:7s} {ctrl:7s} {rmse_mm:8.2f} mm (documented {documented_mm} mm, x{rmse_mm / documented_mm:.2f}) "
               f"train wall {m.get('wall_s', float('nan')):.0f} s")
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    out = args.out or REPO / "bench" / "results" / f"plain_commands-{stamp}.json"
-    if out.exists():
-        print(f"error: {out} exists; results files are never overwritten", file=sys.stderr)
+    try:
+        out = refuse_overwrite(args.out or new_results_path(REPO / "bench" / "results", "plain_commands"))
+    except ResultsExistError as err:
+        print(f"error: {err}", file=sys.stderr)
         return 2
     write_json(out, {"provenance": provenance(" ".join(sys.argv)), "rows": rows})
     print(f"results in {out}")

@@ -2,7 +2,11 @@
 fine-tuned, and robustness against the open-loop spline (docs/policy.md).
 
     .venv/bin/python bench/policy_eval.py [--policy models/policy] [--fine-tune 20]
-        [--spline-runs runs/spline] [--out bench/results/policy_eval.json]
+        [--spline-runs runs/spline] [--out FILE]
+
+The results go to ``bench/results/policy_eval-<UTC time>.json`` unless ``--out`` names a file
+(never one that exists), with the command, the commit, the machine, the sha256 of the policy's
+weights and of each spline baseline's parameters.
 
 * held-out: the movements of the policy's own held-out seed (its ``policy.json`` meta),
   tracked from their start states: median, 90th percentile, worst fingertip RMSE;
@@ -12,7 +16,7 @@ fine-tuned, and robustness against the open-loop spline (docs/policy.md).
   20 % down, and a 5 ms push mid-movement (every joint, ``--push-nm`` N m): the policy's
   RMSE beside the open-loop spline's, the spline trained on the nominal finger
   (``python -m train TASK --controller spline``; ``--spline-runs`` reuses such runs'
-  ``params.npz``, else they are trained here).
+  ``params.npz``, else they are trained here, in a new folder each time).
 """
 
 from __future__ import annotations
@@ -36,20 +40,26 @@ PERTURBATIONS = {
 }
 
 
-def spline_forces(task: str, runs: pathlib.Path | None, cache_dir: str) -> np.ndarray:
-    """The open-loop spline's forces ``[T, 4]`` for ``task`` (trained on the nominal finger)."""
+def spline_forces(task: str, runs: pathlib.Path, cache_dir: str, train_missing: bool) -> tuple[np.ndarray, str]:
+    """``(forces [T, 4], sha256 of the params used)``: the open-loop spline for ``task`` (trained
+    on the nominal finger), from ``runs/task/params.npz``; trained there first if
+    ``train_missing``, else a missing run is an error."""
+    from mjx_finger.io_utils import sha256_file
     from mjx_finger.train.loop import TrainConfig, build, train
 
-    run = runs / task if runs is not None else pathlib.Path("runs") / "policy_eval_spline" / task
+    run = runs / task
     config = TrainConfig(task=task, out=str(run), controller="spline", video=False, cache_dir=cache_dir)
     if not (run / "params.npz").exists():
+        if not train_missing:
+            raise SystemExit(f"error: {run / 'params.npz'} is missing: --spline-runs must hold TASK/params.npz "
+                             "for every task (python -m train TASK --controller spline --out DIR/TASK)")
         train(config, progress=True)
     setup = build(config)
     with np.load(run / "params.npz", allow_pickle=False) as data:
         params = {k: data[k] for k in data.files if k != "controller"}
     import jax
 
-    return np.asarray(jax.jit(setup.controller.forces)(params))
+    return np.asarray(jax.jit(setup.controller.forces)(params)), sha256_file(run / "params.npz")
 
 
 def rmse_m(tr, ref) -> float:
@@ -77,11 +87,22 @@ def main(argv=None) -> int:
                     help="seed of the held-out movements (default: the policy's own, its training seed + 1000003; "
                          "any seed >= 1000003 is a stream no policy trained here has seen)")
     ap.add_argument("--skip", default="", help="comma-separated parts to skip: heldout,fine_tune,robustness")
-    ap.add_argument("--out", default="bench/results/policy_eval.json")
+    ap.add_argument("--out", help="results file (default: bench/results/policy_eval-<UTC time>.json; never an existing one)")
     args = ap.parse_args(argv)
+    from mjx_finger.io_utils import (ResultsExistError, new_results_path, provenance, refuse_overwrite, sha256_file,
+                                     write_json)
+
+    try:
+        out = refuse_overwrite(args.out or new_results_path(pathlib.Path(__file__).parent / "results", "policy_eval"))
+    except ResultsExistError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     skip = set(filter(None, args.skip.split(",")))
     policy, params, meta = load_policy(args.policy)
-    res = {"policy": args.policy, "command": " ".join(["python", *sys.argv])}
+    res = {"policy": args.policy, "provenance": provenance(" ".join(["python", *sys.argv])),
+           "policy_params_sha256": sha256_file(pathlib.Path(args.policy) / "policy_params.npz"), "spline_params_sha256": {}}
+    spline_runs = (pathlib.Path(args.spline_runs) if args.spline_runs
+                   else pathlib.Path("runs") / out.stem.replace("policy_eval", "policy_eval_spline"))
     nominal = Perturbation()
     m = nominal.model()
 
@@ -111,7 +132,8 @@ def main(argv=None) -> int:
             row.update(fine_tuned_mm=1e3 * rmse_m(rollout_policy_c(m, policy, tuned, ref, qpos0=qpos0), ref),
                        fine_tune_steps=args.fine_tune, fine_tune_s=time.perf_counter() - t0)
         if "robustness" not in skip:
-            forces = spline_forces(task, pathlib.Path(args.spline_runs) if args.spline_runs else None, args.cache_dir)
+            forces, digest = spline_forces(task, spline_runs, args.cache_dir, train_missing=not args.spline_runs)
+            res["spline_params_sha256"][task] = digest
             row["robustness_mm"] = {}
             for name, change in PERTURBATIONS.items():
                 pert = Perturbation(damping_scale=change.get("damping_scale", 1.0),
@@ -134,10 +156,8 @@ def main(argv=None) -> int:
                 row["robustness_mm"][name] = {"policy": 1e3 * pol, "open_loop_spline": 1e3 * spl}
         res["tasks"][task] = row
         print(task, json.dumps(row), flush=True)
-    from mjx_finger.io_utils import write_json
-
-    write_json(args.out, res)
-    print(f"wrote {args.out}")
+    write_json(out, res)
+    print(f"wrote {out}")
     return 0
 
 

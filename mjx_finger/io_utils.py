@@ -58,6 +58,27 @@ def sha256_file(path) -> str:
     return h.hexdigest()
 
 
+def new_results_path(folder, stem: str, suffix: str = ".json") -> pathlib.Path:
+    """``folder/stem-<UTC time>.suffix``: where a benchmark writes its results unless told, so
+    that a re-run writes a new file and never replaces a committed one."""
+    import datetime
+
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return pathlib.Path(folder) / f"{stem}-{stamp}{suffix}"
+
+
+class ResultsExistError(FileExistsError):
+    """A results file would be written over."""
+
+
+def refuse_overwrite(path) -> pathlib.Path:
+    """``path`` if nothing is there yet; else :class:`ResultsExistError` naming it."""
+    path = pathlib.Path(path)
+    if path.exists():
+        raise ResultsExistError(f"{path} exists; results files are never written over: give another --out")
+    return path
+
+
 def provenance(command: str | None = None) -> dict:
     """What a results file records about how it was made: the command, the package's git commit
     (and whether the tree had uncommitted changes; None outside a checkout), the machine and the
