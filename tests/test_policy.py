@@ -199,6 +199,18 @@ def test_track_runs_a_policy_folder_and_writes_its_results(small_policy, tmp_pat
         assert (tmp_path / "t" / f).stat().st_size > 0
 
 
+def test_track_with_the_shipped_policy_reaches_its_documented_grasp_figure(tmp_path):
+    """``track --reference grasp`` with the shipped policy (the default), C MuJoCo in the loop:
+    measured 0.288 mm RMSE, 1.11 mm worst (README, docs/policy.md: 0.29 mm); the bounds, 1.5x,
+    fail the untrained policy above (tens of mm) and a policy twice as bad."""
+    from mjx_finger.train.track import main
+
+    assert main(["--reference", "grasp", "--out", str(tmp_path / "t"), "--no-video", "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "t" / "metrics.json").read_text())
+    assert 0.0 < metrics["fingertip_rmse_m"] < 0.43e-3, metrics["fingertip_rmse_m"]
+    assert metrics["max_error_m"] < 1.7e-3, metrics["max_error_m"]
+
+
 def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     """The shipped policy (models/policy), zero-shot with C MuJoCo in the loop, no compilation:
     on 16 of its held-out movements (its own stream: the posture-seeking share of its
