@@ -237,6 +237,41 @@ def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     assert step_rmse < 1.6e-3, step_rmse
 
 
+def _task_rmse_m(policy, params, task, perturbation, push=False):
+    from mjx_finger.closed_loop import rollout_policy_c
+    from mjx_finger.train.track import Perturbation, reference_of
+
+    m = perturbation.model()
+    target, qpos0 = reference_of(task, m)
+    ref = np.asarray(target.tip_xz_m)
+    qfrc = None
+    if push:
+        qfrc = Perturbation(push_at_s=0.5 * float(target.time_s[-1]), push_nm=0.3).push_qfrc(m, len(ref))
+    tr = rollout_policy_c(m, policy, params, ref, qpos0=qpos0, push_qfrc=qfrc)
+    return float(np.sqrt(np.mean(np.sum((np.asarray(tr.tip_xz_m) - ref) ** 2, axis=-1))))
+
+
+def test_shipped_policy_on_the_sine_the_circle_and_a_perturbed_finger():
+    """Zero-shot, C MuJoCo in the loop.  Measured (bench/policy_eval.py, docs/policy.md): sine
+    0.169 mm, circle (1.5 s) 4.05 mm; the grasp with damping and masses 20 % down 0.424 mm, up
+    0.245 mm; the sine 20 % down 0.306 mm; the grasp pushed mid-movement (0.3 N m, 5 ms) 0.326 mm.
+    The limits are 1.5x those: a policy with 10 % weight noise is 1.12 mm on the grasp."""
+    from mjx_finger.policy import load_policy
+    from mjx_finger.train.track import SHIPPED_POLICY, Perturbation
+
+    policy, params, _ = load_policy(SHIPPED_POLICY)
+    nominal, lighter = Perturbation(), Perturbation(damping_scale=0.8, mass_scale=0.8)
+    heavier = Perturbation(damping_scale=1.2, mass_scale=1.2)
+    figures = {"sine": (_task_rmse_m(policy, params, "sine", nominal), 0.169e-3),
+               "circle": (_task_rmse_m(policy, params, "circle", nominal), 4.05e-3),
+               "grasp -20 %": (_task_rmse_m(policy, params, "grasp", lighter), 0.424e-3),
+               "grasp +20 %": (_task_rmse_m(policy, params, "grasp", heavier), 0.245e-3),
+               "sine -20 %": (_task_rmse_m(policy, params, "sine", lighter), 0.306e-3),
+               "grasp pushed": (_task_rmse_m(policy, params, "grasp", nominal, push=True), 0.326e-3)}
+    for name, (got, measured) in figures.items():
+        assert got < 1.5 * measured, (name, got, measured)
+
+
 def test_track_bad_input_is_one_line_error(tmp_path, capsys):
     from mjx_finger.train.track import main
 
