@@ -67,7 +67,12 @@ def test_installed_package_loads_and_rolls_out_from_another_folder(installed):
     assert out.returncode == 0, out.stderr
     models_dir, tip = out.stdout.strip().splitlines()[-2:]
     assert "site-packages" in models_dir and str(REPO) not in models_dir
-    assert np.all(np.isfinite(json.loads(tip)))
+    # the installed package simulates what the checkout does, not only something finite
+    from mjx_finger.model import load_model
+    from mjx_finger.sim import rollout_c
+
+    here = rollout_c(load_model(), np.tile([0, 0, 10.0, 0], (200, 1))).tip_xz_m[-1]
+    np.testing.assert_allclose(json.loads(tip), np.asarray(here), rtol=0, atol=1e-12)
     assert not any(n in out.stdout + out.stderr for n in NOISE), out.stdout + out.stderr
 
 

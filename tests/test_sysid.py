@@ -78,14 +78,18 @@ def test_identified_files_agree_and_stay_in_bounds():
 
 @needs_data
 def test_shipped_identified_beats_thesis_parameters():
+    """The 42-number fit (models/finger_identified.xml) against the thesis' parameters, C replay
+    (deterministic).  Measured: grasp 27.50 / 0PIP 15.92 / 0MCP 16.29 mm against 91.12 / 62.58 /
+    98.47 mm; the bounds sit 10 % above the fit's figures, so a worse fit or replay fails."""
     from mjx_finger.model import load_model
     from mjx_finger.replay import replay
 
     thesis, ident = load_model(), load_model(XML)
+    bound_m = {"grasp": 0.0303, "0PIP": 0.0175, "0MCP": 0.0179}
     for name, rec in D.load_recordings(PHYS).items():
         e_thesis = replay(thesis, rec)["errors"]["rmse_m"]
         e_ident = replay(ident, rec)["errors"]["rmse_m"]
-        assert e_ident < 0.6 * e_thesis, (name, e_ident, e_thesis)
+        assert e_ident < bound_m[name] and e_ident < 0.35 * e_thesis, (name, e_ident, e_thesis)
 
 
 @needs_data
