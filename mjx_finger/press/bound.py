@@ -108,6 +108,12 @@ def finger_qpos(m: mujoco.MjModel) -> np.ndarray:
     return np.array([m.joint(j).qposadr[0] for j in C.JOINTS])
 
 
+def finger_range_rad(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower [3], upper [3])`` the finger joints' (MCP, PIP, DIP) ranges in ``m`` (rad)."""
+    ids = [m.joint(j).id for j in C.JOINTS]
+    return m.jnt_range[ids, 0].copy(), m.jnt_range[ids, 1].copy()
+
+
 def max_ctrl_n(m: mujoco.MjModel) -> np.ndarray:
     """``[nu]`` the largest tension each actuator can apply (0 for a cut tendon: gain 0)."""
     gain = m.actuator_gainprm[:, 0]
@@ -319,8 +325,7 @@ def pressing_postures(m: mujoco.MjModel, *, contact_x_m=None, distal_deg=None, d
     xs = (np.arange(C.KEY_FRONT_X_M + 0.0025, C.KEY_FRONT_X_M + KEY_LENGTH_M, 0.005)
           if contact_x_m is None else np.asarray(contact_x_m, dtype=float))
     phis = np.deg2rad(np.arange(0.0, 121.0, 4.0) if distal_deg is None else np.asarray(distal_deg, dtype=float))
-    ids = [m.joint(j).id for j in C.JOINTS]
-    lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
+    lo, hi = finger_range_rad(m)
     posture = key_contact_ik(m, bottom_z)
 
     def inside(q, tol=1e-9):

@@ -93,8 +93,7 @@ def pressing_grid(m: mujoco.MjModel, hold_fraction: float = 0.95, config: Certif
                    config.contact_step_m)
     phis = np.arange(0.0, 120.0 + 1e-9, config.distal_step_deg)
     depths = np.linspace(hold_fraction * stroke, stroke, max(config.depth_levels, 2))
-    ids = [m.joint(j).id for j in C.JOINTS]
-    lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
+    lo, hi = bound.finger_range_rad(m)
     all_q = [bound.pressing_postures(m, contact_x_m=xs, distal_deg=phis, depth_m=d) for d in depths]
     # the spacing: neighbours along contact point, angle and depth on the regular part of the grid
     contact = {dep: bound.key_contact_ik(m, C.KEY_TOP_Z_M - dep) for dep in depths}

@@ -35,8 +35,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from mjx_finger import constants as C
-from mjx_finger.press.bound import finger_dofs, finger_qpos, max_ctrl_n
+from mjx_finger.press.bound import finger_dofs, finger_qpos, finger_range_rad, max_ctrl_n
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,8 +142,7 @@ def rest_state(m: mujoco.MjModel, q_rest_rad) -> tuple[np.ndarray, np.ndarray]:
     """``(qpos [nq], qvel [nv])``: the finger still at ``q_rest_rad`` (clipped into its joint
     ranges), the key up."""
     qpos = np.array(m.qpos0, dtype=float)
-    ids = [m.joint(j).id for j in C.JOINTS]
-    qpos[finger_qpos(m)] = np.clip(np.asarray(q_rest_rad, dtype=float), m.jnt_range[ids, 0], m.jnt_range[ids, 1])
+    qpos[finger_qpos(m)] = np.clip(np.asarray(q_rest_rad, dtype=float), *finger_range_rad(m))
     return qpos, np.zeros(m.nv)
 
 
@@ -176,8 +174,7 @@ def simulate_press(m: mujoco.MjModel, plan: PressPlan, qpos0, qvel0, *, reg: flo
     key_adr, stroke = m.jnt_qposadr[key.id], float(-m.jnt_range[key.id][0])
     upper = max_ctrl_n(m)
     q_rest = np.asarray(qpos0)[qadr].copy()
-    ids = [m.joint(j).id for j in C.JOINTS]
-    lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
+    lo, hi = finger_range_rad(m)
     q_press = np.asarray(plan.q_press_rad, dtype=float).copy()
     q_press_ref = q_press + plan.limit_push_rad * np.asarray(plan.limit_side, dtype=float)
     q_press_ref[0] += plan.press_extra_rad

@@ -26,6 +26,7 @@ import numpy as np
 
 from mjx_finger import constants as C
 from mjx_finger.io_utils import write_json, write_text
+from mjx_finger.press.bound import finger_dofs, finger_qpos
 from mjx_finger.press.controller import longest_hold_s
 from mjx_finger.trajectory import Trajectory
 
@@ -122,8 +123,7 @@ def replay(folder, hold_fraction: float = 0.95) -> Replay:
     ids = [m.actuator(n).id for n in names]
     key = m.joint("key")
     adr, stroke = m.jnt_qposadr[key.id], float(-m.jnt_range[key.id][0])
-    qadr = [m.joint(j).qposadr[0] for j in C.JOINTS]
-    vadr = [m.joint(j).dofadr[0] for j in C.JOINTS]
+    qadr, vadr = finger_qpos(m), finger_dofs(m)
     jids = [m.joint(j).id for j in C.JOINTS]
     tip = m.site("fingertip").id
     n = len(ctrl)

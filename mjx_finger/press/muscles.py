@@ -22,7 +22,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linprog
 
-from mjx_finger import constants as C
 from mjx_finger.press import bound
 
 
@@ -113,8 +112,7 @@ def press_muscles(rep, need_n: float, hold_fraction: float = 0.95) -> dict:
         "hold_posture_deg": None if q_hold is None else np.degrees(q_hold).round(3).tolist(),
     }
     if q_hold is not None:
-        ids = [m.joint(j).id for j in C.JOINTS]
-        q_hold = np.clip(q_hold, m.jnt_range[ids, 0], m.jnt_range[ids, 1])
+        q_hold = np.clip(q_hold, *bound.finger_range_rad(m))
         b = bound.key_force_bound(m, q_hold)
         out["hold_posture_bound_n"] = round(b.force_n, 4)
         out["margin_n"] = round(b.force_n - need_n, 4)

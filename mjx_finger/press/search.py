@@ -34,7 +34,6 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from mjx_finger import constants as C
 from mjx_finger import inverse
 from mjx_finger.press import bound
 from mjx_finger.press import trajectory
@@ -155,8 +154,7 @@ def lifted_posture(m: mujoco.MjModel, q_rad, lift_m: float):
     q = bound.planar_ik_distal(lengths, tip + np.array([0.0, lift_m]), float(q_rad.sum()), elbow)
     if q is None:
         return None
-    ids = [m.joint(j).id for j in C.JOINTS]
-    return np.clip(q, m.jnt_range[ids, 0], m.jnt_range[ids, 1])
+    return np.clip(q, *bound.finger_range_rad(m))
 
 
 def approach_waypoints(m: mujoco.MjModel, q_rest, q_press, how: Approach, descent_points: int = 6):
@@ -176,8 +174,7 @@ def approach_waypoints(m: mujoco.MjModel, q_rest, q_press, how: Approach, descen
 
 
 def limit_sides(m: mujoco.MjModel, q_rad, tol_rad: float = 1e-4) -> np.ndarray:
-    ids = [m.joint(j).id for j in C.JOINTS]
-    lo, hi = m.jnt_range[ids, 0], m.jnt_range[ids, 1]
+    lo, hi = bound.finger_range_rad(m)
     q_rad = np.asarray(q_rad, dtype=float)
     return np.where(q_rad <= lo + tol_rad, -1.0, np.where(q_rad >= hi - tol_rad, 1.0, 0.0))
 
@@ -204,13 +201,19 @@ def best_postures(m: mujoco.MjModel, need_n: float, count: int, min_separation_d
     return out
 
 
-def _judge(m, plan: PressPlan, rec: PressRecord, force_n: float, stage: str) -> Attempt:
+def held_and_released(m: mujoco.MjModel, rec: PressRecord) -> tuple[float, bool]:
+    """``(held_s, released)`` of a record, as :func:`is_press` takes them."""
     held = longest_hold_s(rec.key_depth_m, rec.stroke_m, m.opt.timestep, HOLD_FRACTION)
     released = bool(len(rec.key_depth_m)) and rec.key_depth_m[-1] <= RELEASED_FRACTION * rec.stroke_m
+    return held, released
+
+
+def _judge(m, plan: PressPlan, rec: PressRecord, force_n: float, stage: str) -> Attempt:
+    held, released = held_and_released(m, rec)
     return Attempt(plan, rec, held, float(rec.key_depth_m.max(initial=0.0)), released, force_n, stage)
 
 
-def _rollout(m, qpos0, qvel0, plan: PressPlan, force_n: float, stage: str, margin_s: float) -> Attempt:
+def _rollout(m, qpos0, qvel0, plan: PressPlan, force_n: float, stage: str) -> Attempt:
     def hold(q):
         t = bound.tensions_for_key_force(m, q, force_n)
         if t is None:
@@ -221,23 +224,15 @@ def _rollout(m, qpos0, qvel0, plan: PressPlan, force_n: float, stage: str, margi
     return _judge(m, plan, simulate_press(m, plan, qpos0, qvel0, hold_tensions=hold), force_n, stage)
 
 
-def make_plan(m, q_rest, b: bound.KeyBound, how: Approach, timing: PressTiming, force_n: float | None = None,
-              **changes) -> PressPlan | None:
-    """The plan pressing at ``b``'s posture with the tensions that hold ``force_n`` there (each as
-    far below its maximum as they can be), or the bound's own (its maximum) when none do."""
+def make_plan(m, q_rest, b: bound.KeyBound, how: Approach, timing: PressTiming, **changes) -> PressPlan | None:
+    """The plan pressing at ``b``'s posture with the bound's tensions there as its feed-forward,
+    or None where no approach reaches it."""
     way = approach_waypoints(m, q_rest, b.q_rad, how)
     if way is None:
         return None
-    tensions = None if force_n is None else bound.tensions_for_key_force(m, b.q_rad, force_n)
-    return PressPlan(q_press_rad=b.q_rad, tensions_press_n=b.tensions_n if tensions is None else tensions, approach_rad=way[0], descent_points=way[1],
+    return PressPlan(q_press_rad=b.q_rad, tensions_press_n=b.tensions_n, approach_rad=way[0], descent_points=way[1],
                      limit_side=limit_sides(m, b.q_rad), kp_1_s2=how.kp_1_s2, kd_1_s=2.0 * np.sqrt(how.kp_1_s2),
                      contact_mode=how.contact_mode, min_pace=how.min_pace, timing=timing, **changes)
-
-
-def _judged(m, rec: PressRecord) -> tuple[float, bool]:
-    """``(held_s, released)`` of a record, as :func:`is_press` takes them."""
-    a = _judge(m, None, rec, 0.0, "")
-    return a.held_s, a.released
 
 
 def _tension_seeds(attempts: list[Attempt], count: int) -> list[Attempt]:
@@ -259,7 +254,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
     Returns the first press found (``pressed``) or None, and the best attempt either way.
     """
     t0 = time.perf_counter()
-    q_rest = np.asarray(qpos0)[[m.joint(j).qposadr[0] for j in C.JOINTS]]
+    q_rest = np.asarray(qpos0)[bound.finger_qpos(m)]
     best: Attempt | None = None
     n = 0
 
@@ -292,7 +287,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
                 plan = make_plan(m, q_rest, b, how, config.timing)
                 if plan is None:
                     continue
-                a = _rollout(m, qpos0, qvel0, plan, force, "posture", config.hold_margin_s)
+                a = _rollout(m, qpos0, qvel0, plan, force, "posture")
                 if consider(a):
                     return a
                 if found is None or a.score > found["score"]:
@@ -309,7 +304,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
         if out_of_time():
             return done(None)
         record, _ = trajectory.optimise_tensions(
-            m, qpos0, qvel0, seed.record, lambda r: is_press(*_judged(m, r), config.hold_margin_s),
+            m, qpos0, qvel0, seed.record, lambda r: is_press(*held_and_released(m, r), config.hold_margin_s),
             config.trajectory_config, deadline_s=t0 + config.time_budget_s)
         a = _judge(m, seed.plan, record, seed.key_force_target_n, "tensions")
         if consider(a):
@@ -324,7 +319,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
         improved = None
         for _ in range(4):
             if out_of_time():
-                return SearchResult(None, best, n, time.perf_counter() - t0)
+                return done(None)
             b = centre["bound"]
             force = float(np.clip(centre["force"] * np.exp(rng.normal(0, 0.15)), need_n, max(b.force_n, need_n)))
             how = dataclasses.replace(centre["how"], kp_1_s2=float(np.clip(centre["how"].kp_1_s2 * 2 ** rng.normal(0, 0.7),
@@ -333,11 +328,11 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
                              limit_push_rad=float(abs(rng.normal(0.05, 0.03))))
             if plan is None:
                 continue
-            a = _rollout(m, qpos0, qvel0, plan, force, "refine", config.hold_margin_s)
+            a = _rollout(m, qpos0, qvel0, plan, force, "refine")
             if consider(a):
-                return SearchResult(a, a, n, time.perf_counter() - t0)
+                return done(a)
             if a.score > centre_score and (improved is None or a.score > improved[0]):
                 improved = (a.score, {"bound": b, "how": how, "force": force})
         if improved is not None:
             centre_score, centre = improved[0], {**improved[1], "score": improved[0]}
-    return SearchResult(None, best, n, time.perf_counter() - t0)
+    return done(None)

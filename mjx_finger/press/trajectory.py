@@ -55,6 +55,10 @@ class TrajectoryConfig:
     """Threads of the batched rollouts (a study already runs one variant per core)."""
 
 
+HOLD_FLOOR = 0.9
+"""Rollouts shallower than this fraction of the stroke are not checked for a press."""
+
+
 class _Found(Exception):
     def __init__(self, record):
         self.record = record
@@ -163,9 +167,6 @@ def optimise_tensions(m: mujoco.MjModel, qpos0, qvel0, seed: PressRecord, is_pre
             progress_fn(current)
     return best, False
 
-
-HOLD_FLOOR = 0.9
-"""Rollouts shallower than this fraction of the stroke are not checked for a press."""
 
 
 def _exact(m, qpos0, qvel0, rec: PressRecord, is_pressed) -> tuple[PressRecord, bool]:

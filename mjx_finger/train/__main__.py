@@ -109,13 +109,11 @@ def main(argv=None, prog: str = "python -m train") -> int:
 
     from mjx_finger.train.recipes import apply_recipe
 
+    # (a resumed run continues what it was started with: no recipe)
     chosen, note = apply_recipe(args.task, args.controller, seeds=args.seeds, steps=args.steps,
-                                time_budget_s=args.time_budget_s, loss=args.loss)
-    if note is not None and not args.resume:
+                                time_budget_s=args.time_budget_s, loss=args.loss, recipe=not args.resume)
+    if note is not None:
         print(note)
-    if args.resume:  # a resumed run continues what it was started with
-        chosen = {"seeds": 1 if args.seeds is None else args.seeds, "steps": args.steps,
-                  "time_budget_s": args.time_budget_s, "loss": args.loss}
     config = TrainConfig(task=args.task, out=args.out, controller=args.controller, loss=chosen["loss"],
                          steps=chosen["steps"], seed=args.seed, optimizer=args.optimizer, lr=args.lr, dt_s=args.dt_s,
                          refsafe=args.refsafe, knots_per_s=args.knots_per_s, reference=args.reference,

@@ -49,19 +49,16 @@ def recipe_for(task: str, controller: str) -> Recipe | None:
 
 
 def apply_recipe(task: str, controller: str, *, seeds: int | None, steps: int | None, time_budget_s: float | None,
-                 loss: str | None) -> tuple[dict, str | None]:
+                 loss: str | None, recipe: bool = True) -> tuple[dict, str | None]:
     """``(options, note)``: the given options with the recipe's filling those left None
-    (``seeds`` 1 without a recipe), and a line saying what was chosen (None without a recipe)."""
-    r = recipe_for(task, controller)
+    (``seeds`` 1 without a recipe, or with ``recipe=False``), and a line saying what was chosen
+    (None without a recipe)."""
+    given = {"seeds": seeds, "steps": steps, "time_budget_s": time_budget_s, "loss": loss}
+    r = recipe_for(task, controller) if recipe else None
     if r is None:
-        return {"seeds": 1 if seeds is None else seeds, "steps": steps, "time_budget_s": time_budget_s,
-                "loss": loss}, None
-    chosen = {"seeds": r.seeds if seeds is None else seeds, "steps": r.steps if steps is None else steps,
-              "time_budget_s": r.time_budget_s if time_budget_s is None else time_budget_s,
-              "loss": r.loss if loss is None else loss}
-    filled = [k for k in ("seeds", "steps", "time_budget_s", "loss")
-              if {"seeds": seeds, "steps": steps, "time_budget_s": time_budget_s, "loss": loss}[k] is None
-              and getattr(r, k) is not None]
+        return {**given, "seeds": 1 if seeds is None else seeds}, None
+    chosen = {k: getattr(r, k) if v is None else v for k, v in given.items()}
+    filled = [k for k, v in given.items() if v is None and getattr(r, k) is not None]
     note = (f"recipe for {task} with the {controller} controller: {r.describe()}"
             + (f" (from the recipe: {', '.join(filled)}; give an option to change it)" if filled else
                " (every option given on the command line)"))

@@ -321,6 +321,7 @@ def cached_jit(fn, args, *, name: str, description: dict, cache_dir: str | None,
 TREE_SUFFIX = ".tree.json"
 TREE_FORMAT = 1
 _BUILTIN_NODES = {"tuple": tuple, "list": list, "dict": dict, "None": type(None)}
+_BUILTIN_NAMES = {v: k for k, v in _BUILTIN_NODES.items()}
 
 
 def _json_data(x):
@@ -350,8 +351,7 @@ def tree_to_json(treedef) -> dict:
     if data is None:
         return {"leaf": True}
     typ, aux = data
-    names = {v: k for k, v in _BUILTIN_NODES.items()}
-    kind = names.get(typ, f"{typ.__module__}:{typ.__qualname__}")
+    kind = _BUILTIN_NAMES.get(typ, f"{typ.__module__}:{typ.__qualname__}")
     if kind not in _BUILTIN_NODES and "<locals>" in typ.__qualname__:
         raise TypeError(f"the pytree node {typ.__qualname__} is defined inside a function: it cannot be named")
     return {"node": kind, "aux": _json_data(aux), "children": [tree_to_json(c) for c in treedef.children()]}
