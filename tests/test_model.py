@@ -317,3 +317,14 @@ def test_the_ed_is_split_only_where_that_is_exact():
         assert (m.ntendon, m.nu) == (4, 4) and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, ED_TWIN) == -1
     m = compile_spec(fix_affine_tendons(load_spec())[0])
     assert (m.ntendon, m.nu) == (5, 5)
+
+
+def test_a_source_checkout_reads_its_own_models_folder():
+    # not another checkout's editable install: the figures of a worktree are its own model's
+    import pathlib
+
+    from mjx_finger.model import finger
+
+    root = pathlib.Path(finger.__file__).resolve().parents[2]
+    assert (root / "pyproject.toml").is_file()
+    assert finger.MODELS_DIR.resolve() == (root / "models").resolve()

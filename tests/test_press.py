@@ -212,3 +212,21 @@ def test_the_batched_rollouts_are_the_replays_steps_and_the_tension_optimiser_go
     rec, pressed = trajectory.optimise_tensions(m, qpos0, qvel0, seed, lambda r: False, config)
     assert not pressed and rec.key_depth_m.max() > seed.key_depth_m.max() + 1e-3
     assert np.all(rec.ctrl_n >= 0) and np.all(rec.ctrl_n <= 40.0 + 1e-9)
+
+
+def test_the_static_hold_tells_a_marginal_finger_from_an_able_one():
+    from mjx_finger.surgery import static_hold
+
+    def measure(surgery):
+        m = load_model(piano_key=True, surgery=surgery)
+        cert = certificate.certify(m, config=COARSE)
+        frictionless = static_hold.frictionless_bounds(m, np.array([b.q_rad for b in cert.ranked]))
+        hold = static_hold.settled_hold(m, static_hold.hold_candidates(cert.ranked, frictionless, 60))
+        return cert, frictionless[0].force_n, hold
+
+    cert, f0, hold = measure([])
+    assert f0 > cert.need_n and hold.fraction >= 0.95 and hold.rollouts > 100
+    # every tendon at half its maximum: the bound (with the key's friction) allows the press, the
+    # normal force alone does not, and held still the key stays short of 95 % of its stroke
+    cert, f0, hold = measure([{"op": "weaken", "tendon": "all", "scale": 0.5}])
+    assert cert.bound_n > cert.need_n > f0 and 0.5 < hold.fraction < 0.95

@@ -18,13 +18,13 @@ from mjx_finger.model import constants as C
 from mjx_finger.model.spec_edit import ModelError, check_keys, compile_spec, require_element, scale_moment_arm
 
 def _models_dir() -> pathlib.Path:
-    checkout = pathlib.Path(__file__).resolve().parent.parent
+    checkout = pathlib.Path(__file__).resolve().parents[2]
     if (checkout / "pyproject.toml").is_file() and (checkout / "models" / "finger.xml").is_file():
         return checkout / "models"  # a source checkout: its own models/ (not another checkout's editable install)
     try:  # installed (wheel or editable): the package data
         return pathlib.Path(str(importlib.resources.files("mjx_finger.models")))
     except ModuleNotFoundError:  # a source checkout on PYTHONPATH, not installed: models/ beside
-        source_models = pathlib.Path(__file__).resolve().parent.parent / "models"
+        source_models = pathlib.Path(__file__).resolve().parents[2] / "models"
         if (source_models / "finger.xml").is_file():
             return source_models
         raise ModuleNotFoundError(

@@ -34,7 +34,7 @@ import numpy as np
 
 from mjx_finger.viz import plots
 from mjx_finger.io_utils import provenance, sha256_file, write_json, write_text
-from mjx_finger.surgery import certificate, evidence, muscles, search
+from mjx_finger.surgery import certificate, evidence, muscles, search, static_hold
 from mjx_finger.surgery.posture_controller import rest_state
 
 VERDICTS = ("presses", "cannot", "undecided")
@@ -47,6 +47,9 @@ class PressStudyConfig:
 
     search_config: search.SearchConfig = search.SearchConfig()
     certificate_config: certificate.CertificateConfig = certificate.CertificateConfig()
+    static_hold_config: static_hold.StaticHoldConfig | None = static_hold.StaticHoldConfig()
+    """For an undecided variant: how deep its model holds the key still (:mod:`static_hold`);
+    None: not measured."""
     hold_fraction: float = search.HOLD_FRACTION
     video: bool = True
     resume: bool = False
@@ -125,11 +128,33 @@ def decide_variant(variant: dict, folder: pathlib.Path, config: PressStudyConfig
                                      f"{(best.held_s if best else 0):.3f} s); the bound allows "
                                      f"{cert.bound_n:.2f} N against the {need:.2f} N needed "
                                      f"(gap {cert.bound_n - need:+.2f} N)")})
+            if config.static_hold_config is not None and cert.ranked:
+                say("measuring how deep the model holds the key still")
+                row.update(_static_hold(m, cert, need, config.hold_fraction, config.static_hold_config))
+                row["evidence"] += "; " + row["static_hold_evidence"]
     row["wall_s"] = round(time.perf_counter() - t0, 2)
     row["sha256"] = {f: sha256_file(folder / f) for f in (evidence.MODEL_FILE, evidence.STATE_FILE, evidence.FORCES_FILE)
                      if (folder / f).is_file()}
     write_json(folder / VERDICT_FILE, row)
     return row
+
+
+def _static_hold(m, cert, need: float, hold_fraction: float, config: static_hold.StaticHoldConfig) -> dict:
+    """An undecided variant's static figures (:mod:`static_hold`) and a sentence on them."""
+    postures = np.array([b.q_rad for b in cert.ranked])
+    frictionless = static_hold.frictionless_bounds(m, postures)
+    hold = static_hold.settled_hold(m, static_hold.hold_candidates(cert.ranked, frictionless, 400), config)
+    f0 = frictionless[0].force_n if frictionless else 0.0
+    text = (f"with the normal force alone the best pressing posture holds {f0:.2f} N "
+            + ("(below the need: the bound's margin over it is the key's friction); " if f0 < need else
+               "(above the need); ") +
+            f"held still, the model's finger settles at most at {hold.depth_m * 1e3:.2f} mm "
+            f"({hold.fraction:.1%} of the stroke; {hold.rollouts} constant-tension rollouts), "
+            f"{'short of' if hold.fraction < hold_fraction else 'within'} the hold band ({hold_fraction:.0%})")
+    return {"frictionless_bound_n": round(f0, 6),
+            "frictionless_bound_posture_deg": (np.degrees(frictionless[0].q_rad).round(3).tolist()
+                                               if frictionless else None),
+            **hold.to_json(), "static_hold_evidence": text}
 
 
 def _video(rep, path) -> str:

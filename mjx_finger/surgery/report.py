@@ -141,7 +141,9 @@ def verdict(row: dict, ref: dict | None) -> str:
             text += f", with {sat_txt}"
         else:
             peak = max(C.TENDONS, key=lambda t: row["peak_force_n"][t] or 0.0)
-            text += (f", no tendon at its limit (highest peak {peak} {row['peak_force_n'][peak]:.1f} N): "
+            peak_n = row["peak_force_n"][peak]
+            text += (f", no tendon at its limit (highest peak {peak} "
+                     f"{'-' if peak_n is None else format(peak_n, '.1f')} N): "
                      f"the remaining tendons cannot make the needed torques in this posture, or "
                      f"{row['steps']} optimiser steps did not find them")
         if lead:
