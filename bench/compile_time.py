@@ -17,6 +17,9 @@ Each warm measurement is repeated ``--repeats`` times (median).  The cache
 folders are temporary (deleted afterwards); the user's default cache is not touched.
 
 Usage::  python -m bench.compile_time [--repeats 3] [--out FILE.json]
+
+The results go to a new ``bench/results/compile_time_<machine>-<UTC time>.json`` unless ``--out``
+names a file (never one that exists), with the command, the commit and the machine.
 """
 
 from __future__ import annotations
@@ -116,14 +119,21 @@ def first_step_times(stdout: str) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out")
+    ap.add_argument("--out", help="results file (default: a new bench/results/compile_time_<machine>-<UTC time>.json; "
+                                  "never an existing one)")
     ap.add_argument("--parts", default="gradient,train", help="comma-separated: gradient, train")
     args = ap.parse_args(argv)
     parts = set(args.parts.split(","))
     from bench import gradient_iteration as G
-    from mjx_finger.io_utils import write_json
+    from mjx_finger.io_utils import ResultsExistError, command_line, provenance, write_json
 
-    res = {"machine": G.machine_info(), "note": G.NOTE_CPU, "command": " ".join(["python", *sys.argv])}
+    info = G.machine_info()
+    try:
+        out = G.result_path("compile_time", info, args.out)
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    res = {"machine": info, "note": G.NOTE_CPU, "command": " ".join(["python", *sys.argv]),
+           "provenance": provenance(command_line("bench.compile_time", argv))}
     with tempfile.TemporaryDirectory(prefix="mjxf_bench_cache_") as tmp:
         if "gradient" in parts:
             g_cache = os.path.join(tmp, "grad")
@@ -144,7 +154,6 @@ def main(argv=None):
             res["train"]["warm_median_to_first_step_s"] = statistics.median(w["to_first_step_s"] for w in warm)
             print(f"  cold {res['train']['cold']['to_first_step_s']:.1f} s, "
                   f"warm {res['train']['warm_median_to_first_step_s']:.1f} s", flush=True)
-    out = G.result_path("compile", res["machine"], args.out)
     write_json(out, res)
     print(f"wrote {out}")
     return res

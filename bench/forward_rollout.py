@@ -20,7 +20,9 @@ Usage::
     python -m bench.forward_rollout [--sizes 1,16,256,4096] [--grad --grad-sizes 1,16,256]
         [--repeats 5] [--threads N] [--time-budget 400] [--out FILE.json]
 
-On a GPU (``python -m bench.run_all --gpu``) the sizes go to 65536.
+On a GPU (``python -m bench.run_all --gpu``) the sizes go to 65536.  The results go to a new
+``bench/results/forward_rollout_<machine>-<UTC time>.json`` unless ``--out`` names a file (never
+one that exists), with the command, the commit and the machine.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import numpy as np  # noqa: E402
 from mujoco import rollout as mj_rollout  # noqa: E402
 
 from mjx_finger.model.fixed_tendons import actuator_force_columns, ctrl_from_forces  # noqa: E402
-from mjx_finger.io_utils import write_json  # noqa: E402
+from mjx_finger.io_utils import ResultsExistError, command_line, provenance, write_json  # noqa: E402
 from mjx_finger.model.finger import load_model  # noqa: E402
 from mjx_finger.sim.rollout import rollout, to_mjx  # noqa: E402
 from mjx_finger.tasks import thesis as T  # noqa: E402
@@ -173,14 +175,19 @@ def main(argv=None):
     ap.add_argument("--no-forward", action="store_true")
     ap.add_argument("--fixed-tendons", action="store_true",
                     help="every part (C and MJX) on load_model(fixed_tendons=True): FS, IO, FP as fixed tendons")
-    ap.add_argument("--out")
+    ap.add_argument("--out", help="results file (default: a new bench/results/forward_rollout_<machine>-<UTC time>.json; "
+                                  "never an existing one)")
     args = ap.parse_args(argv)
     info = G.machine_info()
+    try:
+        out = G.result_path("forward_rollout", info, args.out)
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     res = {"machine": info, "note": G.NOTE_CPU if info["backend"] == "cpu" else "GPU: medians after warm-up",
-           "command": " ".join(["python", *sys.argv]), "n_steps": N_STEPS, "fixed_tendons": args.fixed_tendons}
+           "command": " ".join(["python", *sys.argv]), "provenance": provenance(command_line("bench.forward_rollout", argv)),
+           "n_steps": N_STEPS, "fixed_tendons": args.fixed_tendons}
     fixed = args.fixed_tendons
     sizes = [int(x) for x in args.sizes.split(",")]
-    out = G.result_path("forward", info, args.out)
     if not args.no_c:
         print("== C MuJoCo", flush=True)
         res["c"] = section_c([int(x) for x in (args.c_sizes or args.sizes).split(",")], args.repeats, args.threads,

@@ -15,13 +15,18 @@ A start counts as *wrong* where the loss is smooth along ``v`` (the differences 
 1e-3 (relative) off the difference at 1e-6: the criterion of the shared tool.
 
     python -m bench.gradient_check --problem grasp [--starts 16] [--rules jacobian,reverse]
-        [--solver converged|mjx-1iter] [--json bench/results/gradient_check_grasp.json]
+        [--solver converged|mjx-1iter] [--json FILE.json]
+
+The rows go to a new ``bench/results/gradient_check_<problem>-<UTC time>.json`` unless ``--json``
+names a file (never one that exists), with the command, the commit, the machine and (``sysid``)
+the sha256 of the parameters and recordings it read.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import pathlib
 import sys
 import time
 
@@ -33,6 +38,7 @@ from jax.flatten_util import ravel_pytree
 import mjx_finger  # noqa: F401  (float64)
 
 EPS = (1e-5, 1e-6)
+SYSID_DATA = pathlib.Path(__file__).resolve().parents[2] / "shared" / "physical"
 RTOL = 1e-3
 
 
@@ -96,12 +102,10 @@ def sysid_problem(rules, n_recordings=None):
 
     if rules != ["reverse"]:
         raise SystemExit("the identification differentiates model parameters: only --rules reverse applies")
-    import pathlib
-
     from mjx_finger.model.finger import MODELS_DIR
 
     problem = Problem()
-    recordings = list(D.load_recordings(pathlib.Path(__file__).resolve().parents[2] / "shared" / "physical").values())
+    recordings = list(D.load_recordings(SYSID_DATA).values())
     recordings = recordings[:n_recordings]  # None: all three
     from mjx_finger.sysid import freeset as F
     from mjx_finger.sysid.residuals import residual_fn
@@ -115,6 +119,15 @@ def sysid_problem(rules, n_recordings=None):
     u = np.clip(u, 1e-4, 1 - 1e-4)
     flat0 = np.log(u) - np.log1p(-u)
     return flat0, {"reverse": lambda f: jnp.sum(residual(lo + (hi - lo) * jax.nn.sigmoid(f)) ** 2)}
+
+
+def sysid_inputs() -> list:
+    """The files the ``sysid`` problem reads: the shipped parameters and the recordings."""
+    from mjx_finger.model.finger import MODELS_DIR
+    from mjx_finger.real import recordings as D
+
+    return [MODELS_DIR / "identified_params.json",
+            *(SYSID_DATA / n / f"{n}{s}" for n in D.TRAJECTORIES for s in D.RECORDING_FILES)]
 
 
 PROBLEMS = {"grasp": grasp_problem, "keystroke": keystroke_problem, "sysid": sysid_problem}
@@ -163,18 +176,28 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", default="converged", choices=["converged", "mjx-1iter"],
                     help="grasp only: the project's step (converged solve, implicit derivative; default) or "
                          "MJX's own step with one Newton iteration (what the trainer ran before the fix)")
-    ap.add_argument("--json", help="write the rows here")
+    ap.add_argument("--json", help="write the rows here (default: a new bench/results/gradient_check_<problem>-<UTC "
+                                   "time>.json; never an existing one)")
     args = ap.parse_args(argv)
     rules = (args.rules or DEFAULT_RULES[args.problem]).split(",")
     if args.solver != "converged" and args.problem != "grasp":
         ap.error("--solver applies to --problem grasp only")
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     sha256_files, write_json)
+
+    try:
+        out = refuse_overwrite(args.json or new_results_path(pathlib.Path(__file__).resolve().parent / "results",
+                                                             f"gradient_check_{args.problem}"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     flat0, losses = (grasp_problem(rules, args.solver) if args.problem == "grasp" else PROBLEMS[args.problem](rules))
     result = check(flat0, losses, args.starts, log=lambda s: print(s, flush=True))
-    result.update(problem=args.problem, solver=args.solver, backend=jax.default_backend(), device=jax.devices()[0].device_kind)
-    if args.json:
-        from mjx_finger.io_utils import write_json
-
-        write_json(args.json, result)
+    result.update(problem=args.problem, solver=args.solver, backend=jax.default_backend(), device=jax.devices()[0].device_kind,
+                  provenance=provenance(command_line("bench.gradient_check", argv)))
+    if args.problem == "sysid":
+        result["sha256"] = sha256_files(sysid_inputs())
+    write_json(out, result)
+    print(f"wrote {out}")
     return 0
 
 

@@ -34,10 +34,12 @@ One run, one machine, three measurements (issue #8, items 1, 2 and 6):
 Usage::
 
     python -m bench.gradient_iteration [--sections iteration,peer,scaling,fixed,solver,trainer]
-        [--repeats 5] [--batch-sizes 1,4,16,64] [--out bench/results/NAME.json]
+        [--repeats 5] [--batch-sizes 1,4,16,64] [--out FILE.json]
 
+The results go to a new ``bench/results/gradient_iteration_<machine>-<UTC time>.json`` unless
+``--out`` names a file (never one that exists), with the command, the commit and the machine.
 float32: run with ``MJX_FINGER_X64=0`` (the JSON records the dtype).  ``bench/run_all.py``
-runs everything and writes ``bench/results/run_all_<machine>.json``.
+runs everything and writes ``bench/results/run_all_<machine>-<UTC time>.json``.
 """
 
 from __future__ import annotations
@@ -76,7 +78,8 @@ from mujoco import mjx  # noqa: E402
 
 from mjx_finger.model import reference as R  # noqa: E402
 from mjx_finger.control.controllers import ThesisCTRNN  # noqa: E402
-from mjx_finger.io_utils import write_json  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance,  # noqa: E402
+                                 refuse_overwrite, write_json)
 from mjx_finger.tasks.losses import LOSSES  # noqa: E402
 from mjx_finger.model.fixed_tendons import actuator_force_columns, ctrl_from_forces  # noqa: E402
 from mjx_finger.model.finger import load_model  # noqa: E402
@@ -137,8 +140,12 @@ def machine_name(info: dict | None = None) -> str:
 
 
 def result_path(prefix: str, info: dict | None = None, out: str | None = None) -> pathlib.Path:
-    """``out`` if given, else ``bench/results/<prefix>_<machine>.json``."""
-    return pathlib.Path(out or ROOT / "bench" / "results" / f"{prefix}_{machine_name(info)}.json")
+    """``out`` if given (never an existing file: :class:`~mjx_finger.io_utils.ResultsExistError`),
+    else a new ``bench/results/<prefix>_<machine>-<UTC time>.json``."""
+    if out:
+        return refuse_overwrite(out)
+    return new_results_path(ROOT / "bench" / "results", f"{prefix}_{machine_name(info)}")
+
 
 
 def block(x):
@@ -794,13 +801,19 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--batch-sizes", default="1,4,16,64")
     ap.add_argument("--reverse-sizes", default="", help="trainer section: batch sizes for reverse mode too")
-    ap.add_argument("--out", help="JSON file (default bench/results/gradient_iteration_<machine>.json)")
+    ap.add_argument("--out", help="JSON file (default: a new bench/results/gradient_iteration_<machine>-<UTC time>.json; "
+                                  "never an existing one)")
     ap.add_argument("--host-devices", type=int, default=1,
                     help="split XLA:CPU into N devices (set before JAX starts; the peer section then also "
                          "times the batch split over them, one device per core)")
     args = ap.parse_args(argv)
     info = machine_info()
+    try:
+        out = result_path("gradient_iteration", info, args.out)
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     res = {"machine": info, "note": NOTE_CPU, "command": " ".join(["python", *sys.argv]),
+           "provenance": provenance(command_line("bench.gradient_iteration", argv)),
            "jax_devices": [str(d) for d in jax.devices()]}
     for s in args.sections.split(","):
         t0 = time.perf_counter()
@@ -835,7 +848,6 @@ def main(argv=None):
         else:
             raise SystemExit(f"unknown section {s}")
         res[s]["section_wall_s"] = time.perf_counter() - t0
-    out = result_path("gradient_iteration", info, args.out)
     write_json(out, res)
     print(f"wrote {out}")
     return res

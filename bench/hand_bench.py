@@ -9,6 +9,9 @@ tendon tensions, jitted, the median of ``--repeats`` calls after the first, for 
 (``models/finger.xml``, :func:`mjx_finger.sim.rollout`) and the hand (``models/hand.xml``, four
 fingers, and the two-finger hand; :func:`mjx_finger.hand.sim.rollout`), called in turn, and C
 MuJoCo's forward rollout of the same 1 s for each.
+
+The results go to a new ``bench/results/hand_bench-<UTC time>.json`` unless ``--out`` names a file
+(never one that exists), with the command, the commit and the machine.
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 import mujoco  # noqa: E402
 
-from mjx_finger.io_utils import new_results_path, provenance, write_json  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, new_results_path, provenance, refuse_overwrite,  # noqa: E402
+                                 write_json)
 
 LITERATURE_MM = {
     # (tendon, joint): (low, high) human index finger, approximate ranges after An et al. (1983),
@@ -138,6 +142,10 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
+    try:
+        out = refuse_overwrite(args.out or new_results_path(ROOT / "bench" / "results", "hand_bench"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     record = {"provenance": provenance(" ".join(["python -m bench.hand_bench", *(argv or sys.argv[1:])]))}
     if args.arms:
         rows = arms_table()
@@ -149,7 +157,6 @@ def main(argv=None) -> int:
             print(f"| {r['tendon']} | {r['joint']} | {r['straight_mm']:+.2f} | {r['min_mm']:+.2f} | {r['max_mm']:+.2f} | {lit} |")
     if args.speed:
         record["speed"] = speed(args.repeats)
-    out = args.out or new_results_path(ROOT / "bench" / "results", "hand_bench")
     write_json(out, record)
     print(f"wrote {out}")
     return 0

@@ -1,10 +1,13 @@
 """Multi-start scaling: wall time and best loss at K = 1, 8, 64 starts (docs/controllers.md).
 
-    python -m bench.multistart_scaling --out runs/scaling --json bench/results/multistart_scaling_HOST.json
+    python -m bench.multistart_scaling --out runs/scaling [--json FILE.json]
 
 Each K is one ``python -m train TASK --controller C --seeds K --steps N --tol 0`` run in its own
 process (default: the sudden force change, the thesis' CTRNN, 20 L-BFGS steps per start), with
-the persistent compilation cache (compile time reported apart).  Prints a markdown table.
+the persistent compilation cache (compile time reported apart).  Prints a markdown table and
+writes the rows (``{"provenance": ..., "rows": [...]}``: the command, the commit, the machine) to a
+new ``bench/results/multistart_scaling-<UTC time>.json`` unless ``--json`` names a file (never one
+that exists).
 """
 
 from __future__ import annotations
@@ -25,9 +28,19 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--devices", type=int, default=None)
     ap.add_argument("--cache-dir", default=None, help="JAX cache (default: the trainer's)")
-    ap.add_argument("--json", type=pathlib.Path)
+    ap.add_argument("--json", type=pathlib.Path, help="results file (default: a new "
+                    "bench/results/multistart_scaling-<UTC time>.json; never an existing one)")
     args = ap.parse_args(argv)
-    rows = []
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     write_json)
+
+    try:
+        results = refuse_overwrite(args.json or new_results_path(pathlib.Path(__file__).resolve().parent / "results",
+                                                                 "multistart_scaling"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    record = {"provenance": provenance(command_line("bench.multistart_scaling", argv)), "rows": []}
+    rows = record["rows"]
     for k in [int(x) for x in args.starts.split(",")]:
         out = args.out / f"{args.task}_{args.controller}_k{k}"
         cmd = [sys.executable, "-m", "train", args.task, "--controller", args.controller, "--seeds", str(k),
@@ -50,15 +63,13 @@ def main(argv=None) -> int:
                      # the --steps asked, --tol 0; a start whose line search fails stops earlier)
                      "start_steps_per_s": k * m["steps"] / max(m["wall_s"] - m["compile_s"], 1e-9),
                      "command": " ".join(cmd[1:])})
-        if args.json:  # after every K: a run cut short keeps what it measured
-            from mjx_finger.io_utils import write_json
-
-            write_json(args.json, rows)
+        write_json(results, record)  # after every K: a run cut short keeps what it measured
     print("| K | wall (s) | compile (s) | batched evaluations | starts x steps / s | best fingertip RMSE (mm) | median (mm) |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['starts']} | {r['wall_s']:.0f} | {r['compile_s']:.0f} | {r['batched_evaluations']} | "
               f"{r['start_steps_per_s']:.2f} | {r['best_fingertip_rmse_mm']:.2f} | {r['median_fingertip_rmse_mm']:.2f} |")
+    print(f"wrote {results}")
     return 0
 
 

@@ -1,5 +1,5 @@
-"""Run every maintained benchmark on this machine; write ``bench/results/run_all_<machine>.json``
-and print the markdown tables.
+"""Run every maintained benchmark on this machine; write a new
+``bench/results/run_all_<machine>-<UTC time>.json`` and print the markdown tables.
 
 CPU (default)::
 
@@ -16,9 +16,12 @@ On a GPU machine (no SymPy reference there)::
 
 runs ``forward_rollout.py --grad`` for N = 1 .. 65536 in float64 and float32, with
 C MuJoCo's single-thread rate on the same machine as the baseline, and the float64
-forward with fixed tendons (C on the same model).
+forward with fixed tendons (C on the same model); each part's own results file lands next to
+the merged one (``run_all_<machine>-<UTC time>_forward_f64.json`` ...).
 
-``--tables FILE.json`` only prints the tables of an existing results file.
+``--out FILE.json`` names the merged file instead (never one that exists); the file records the
+command, the commit and the machine.  ``--tables FILE.json`` only prints the tables of an
+existing results file.
 """
 
 from __future__ import annotations
@@ -235,7 +238,9 @@ def main(argv=None):
     ap.add_argument("--gpu", action="store_true")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="fewer sizes (a smoke test)")
-    ap.add_argument("--out-dir", default=str(BENCH / "results"))
+    ap.add_argument("--out-dir", default=str(BENCH / "results"), help="folder of the new results file")
+    ap.add_argument("--out", help="the merged results file (default: a new OUT_DIR/run_all_<machine>-<UTC time>.json; "
+                                  "never an existing one)")
     ap.add_argument("--sizes", help="override the forward sizes")
     ap.add_argument("--grad-sizes", help="override the gradient sizes")
     ap.add_argument("--time-budget", type=float, default=None)
@@ -246,14 +251,23 @@ def main(argv=None):
         print(tables(json.loads(pathlib.Path(args.tables).read_text())))
         return
     from bench import gradient_iteration as G
-    from mjx_finger.io_utils import write_json
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     write_json)
 
     info = G.machine_info()
     name = G.machine_name(info)
+    try:
+        out = refuse_overwrite(args.out or new_results_path(args.out_dir, f"run_all_{name}"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     res = {"machine": info, "note": G.NOTE_CPU if info["backend"] == "cpu" else "GPU: medians after warm-up",
-           "command": " ".join(["python", *sys.argv])}
+           "command": " ".join(["python", *sys.argv]), "provenance": provenance(command_line("bench.run_all", argv))}
     skip = set(args.skip.split(",")) - {""}
     t0 = time.perf_counter()
+
+    def part(label):  # a GPU part's own results file, kept next to the merged one
+        return out.with_name(f"{out.stem}_{label}.json")
+
     with tempfile.TemporaryDirectory() as tmp:
         rep = ["--repeats", str(args.repeats)]
         if args.gpu:
@@ -261,21 +275,21 @@ def main(argv=None):
             gsizes = args.grad_sizes or ("1,256" if args.quick else "1,16,256,1024,4096,16384,65536")
             budget = str(args.time_budget or (60 if args.quick else 200))
             common = ["--grad", "--sizes", sizes, "--grad-sizes", gsizes, "--time-budget", budget, "--c-sizes", "1,16"]
-            res["forward"] = _child("forward_rollout.py", [*common, *rep], f"{args.out_dir}/forward_f64.json")
+            res["forward"] = _child("forward_rollout.py", [*common, *rep], str(part("forward_f64")))
             if "f32" not in skip:
                 res["forward_f32"] = _child("forward_rollout.py", [*common, "--no-c", *rep],
-                                            f"{args.out_dir}/forward_f32.json",
+                                            str(part("forward_f32")),
                                             env_extra={"MJX_FINGER_X64": "0"})
             if "fixed" not in skip:  # float64 forward with FS, IO, FP as fixed tendons, C on the same model
                 res["forward_fixed"] = _child("forward_rollout.py", ["--sizes", sizes, "--c-sizes", "256", "--fixed-tendons",
                                                                      "--time-budget", budget, *rep],
-                                              f"{args.out_dir}/forward_fixed.json")
+                                              str(part("forward_fixed")))
         else:
             if "gradient" not in skip:
                 bs = "1,4" if args.quick else "1,4,16,64"
                 secs = "iteration,peer" if args.quick else "iteration,peer,scaling"
                 g = _child("gradient_iteration.py", ["--sections", secs, "--batch-sizes", bs, *rep], f"{tmp}/g.json")
-                res.update({k: v for k, v in g.items() if k not in ("machine", "note", "command")})
+                res.update({k: v for k, v in g.items() if k not in ("machine", "note", "command", "provenance")})
             if "fixed" not in skip:  # spatial vs fixed tendons, the batch split over one device per core
                 res["fixed"] = _child("gradient_iteration.py", ["--sections", "fixed", "--batch-sizes", "4,16",
                                                                 "--host-devices", str(G.n_cores()), *rep],
@@ -289,7 +303,6 @@ def main(argv=None):
             if "compile" not in skip:
                 res["compile"] = _child("compile_time.py", ["--repeats", "1" if args.quick else "3"], f"{tmp}/c.json")
     res["wall_s"] = time.perf_counter() - t0
-    out = pathlib.Path(args.out_dir) / f"run_all_{name}.json"
     write_json(out, res)
     print()
     print(tables(res))

@@ -7,12 +7,14 @@ and each worker logging when each test (its fixtures included) starts and ends. 
 to the test its worker was running at that moment, also when a command the test started
 logged it.  Nested events (a jit traced inside a trace) are counted once (the union of their
 intervals).  Prints the tests by wall time with their trace / lower / compile seconds, the
-totals, and how many programs took over 5 s to compile; ``--json`` writes them.
+totals, and how many programs took over 5 s to compile, and writes them (with the command, the
+commit and the machine) to a new ``bench/results/suite_profile-<UTC time>.json`` unless ``--json``
+names a file (never one that exists).
 
 For CI's figures run it on a clean clone (an empty compilation cache and no stored traces):
 
     git clone -q . /tmp/profile && cd /tmp/profile && bash scripts/setup.sh
-    CI=true python -m bench.suite_profile [--json bench/results/NAME.json] [-- PYTEST ARGS]
+    CI=true python -m bench.suite_profile [--json FILE.json] [-- PYTEST ARGS]
 """
 
 from __future__ import annotations
@@ -140,10 +142,19 @@ def attribute(parents, events, tests) -> tuple[list[dict], int, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--json", default=None, help="write the table and totals here")
+    ap.add_argument("--json", default=None, help="write the table and totals here (default: a new "
+                    "bench/results/suite_profile-<UTC time>.json; never an existing one)")
     ap.add_argument("--top", type=int, default=30, help="tests to print")
     ap.add_argument("pytest_args", nargs="*", help="after --: pytest's arguments (default: CI's)")
     a = ap.parse_args()
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     write_json)
+
+    try:
+        out = refuse_overwrite(a.json or new_results_path(ROOT / "bench" / "results", "suite_profile"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    prov = provenance(command_line("bench.suite_profile"))
     with tempfile.TemporaryDirectory(prefix="suite_profile_") as tmp:
         folder = pathlib.Path(tmp)
         (folder / "sitecustomize.py").write_text(SITECUSTOMIZE)
@@ -164,11 +175,10 @@ def main() -> int:
           f"trace {totals['trace_s']:.0f} s, lowering {totals['lower_s']:.0f} s, XLA compile "
           f"{totals['compile_s']:.0f} s, cache reads {totals['cache_read_s']:.0f} s; "
           f"{big_n} compiles over {BIG_COMPILE_S:.0f} s took {big_s:.0f} s")
-    if a.json:
-        from mjx_finger.io_utils import write_json
-
-        write_json(a.json, {"pytest_args": args, "returncode": rc, "pytest_wall_s": wall_s, "totals": totals,
-                            "compiles_over_5s": big_n, "compiles_over_5s_s": big_s, "tests": table})
+    write_json(out, {"pytest_args": args, "returncode": rc, "pytest_wall_s": wall_s, "totals": totals,
+                     "compiles_over_5s": big_n, "compiles_over_5s_s": big_s, "tests": table,
+                     "provenance": prov})
+    print(f"wrote {out}")
     return rc
 
 

@@ -9,7 +9,9 @@ set, ridge, recording weighting and IPJ weight), all three recordings, from the 
 ``mujoco.sysid``'s own residual compares time-stamped sensor series; the measured paths have
 no time stamps (they are sorted by x), so the residual here is ours (the time-free path
 residuals of :mod:`mjx_finger.sysid.residuals`, computed on the C replay), passed to its
-optimizer as a custom ``residual_fn``.  Writes ``bench/results/sysid_peer.json``.
+optimizer as a custom ``residual_fn``.  Writes a new ``bench/results/sysid_peer-<UTC time>.json``
+unless ``--out`` names a file (never one that exists), with the command, the commit, the machine
+and the sha256 of the selection, the recordings and the IPJ coupling it read.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from mjx_finger.real import recordings as D  # noqa: E402
 from mjx_finger.real.identified import build_spec, thesis_values
 from mjx_finger.sysid.batch import make_batch
 from mjx_finger.sysid.scoring import ipj_score
-from mjx_finger.io_utils import write_json  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance,  # noqa: E402
+                                 refuse_overwrite, sha256_files, write_json)
 from mjx_finger.model.spec_edit import compile_spec  # noqa: E402
 from mjx_finger.replay import replay  # noqa: E402
 from mjx_finger.sysid import freeset as F  # noqa: E402
@@ -50,8 +53,17 @@ def main(argv=None) -> int:
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "physical"))
     ap.add_argument("--iters", type=int, default=12)
     ap.add_argument("--selection", default=str(REPO / "experiments" / "results" / "selection.json"))
-    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "sysid_peer.json"))
+    ap.add_argument("--out", help="results file (default: a new bench/results/sysid_peer-<UTC time>.json; "
+                                  "never an existing one)")
     args = ap.parse_args(argv)
+    try:
+        out = refuse_overwrite(args.out or new_results_path(REPO / "bench" / "results", "sysid_peer"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    prov = provenance(command_line("bench.sysid_peer", argv))
+    data = pathlib.Path(args.data)
+    inputs = sha256_files([args.selection, data / "IPJ_coupling" / "ipj_coupling.csv",
+                           *(data / n / f"{n}{s}" for n in D.TRAJECTORIES for s in D.RECORDING_FILES)])
     sel = json.loads(pathlib.Path(args.selection).read_text())["selected"]
     fs = F.CANDIDATES[sel["free_set"]]
     recs = D.load_recordings(args.data)
@@ -120,8 +132,9 @@ def main(argv=None) -> int:
     result = {"free_set": fs.name, "objective_of": {k: sel[k] for k in ("free_set", "reg_weight", "rec_norm", "ipj_weight")},
               "joint": joint, "folds": folds,
               "held_out_m": {h: f["path_rmse_m_c"][h] for h, f in folds.items()},
-              "wall_s": joint["wall_s"] + sum(f["wall_s"] for f in folds.values())}
-    write_json(args.out, result)
+              "wall_s": joint["wall_s"] + sum(f["wall_s"] for f in folds.values()),
+              "provenance": prov, "sha256": inputs}
+    write_json(out, result)
     print(f"mujoco.sysid, all three: {joint['wall_s']:.0f} s, {joint['residual_evals']} residual evaluations, "
           f"objective {joint['objective']:.4e}; " + ", ".join(f"{n} {v * 1e3:.1f} mm" for n, v in joint["path_rmse_m_c"].items())
           + f"; IPJ {joint['ipj_rms_deg_c']:.2f} deg")
@@ -129,7 +142,7 @@ def main(argv=None) -> int:
         print(f"  {lab}: {v:.4g} +- {h:.2g}")
     print("held out: " + ", ".join(f"{n} {v * 1e3:.1f} mm" for n, v in result["held_out_m"].items())
           + f"; total {result['wall_s']:.0f} s")
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

@@ -1,8 +1,9 @@
 """The thesis' experiments through the MuJoCo model and the SymPy references.
 
 Prints a markdown table of fingertip RMSEs (sqrt of the mean over samples and both
-coordinates of the squared difference, metres) and writes
-``experiments/results/compare_reference.json``.
+coordinates of the squared difference, metres) and writes a new
+``experiments/results/compare_reference-<UTC time>.json`` unless ``--out`` names a file (never one
+that exists), with the command, the commit and the machine.
 
 Columns: the headline ``MuJoCo vs thesis_faithful``, then a decomposition along the
 chain  thesis_faithful -> (no ligaments) -> joint_torque -> MuJoCo:
@@ -15,13 +16,12 @@ chain  thesis_faithful -> (no ligaments) -> joint_torque -> MuJoCo:
 All runs use the same zero-order-hold force array at 1 ms (the thesis' sine was
 continuous in t; the difference from sampling it is negligible here).
 
-Usage:  python -m experiments.compare_reference [--mjx]
+Usage:  python -m experiments.compare_reference [--mjx] [--out FILE.json]
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sys
 import time
@@ -36,7 +36,8 @@ import numpy as np  # noqa: E402
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 from mjx_finger.model import reference as R  # noqa: E402
-from mjx_finger.io_utils import atomic_path  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance,  # noqa: E402
+                                 refuse_overwrite, write_json)
 from mjx_finger.tasks import thesis as T  # noqa: E402
 from mjx_finger.model.finger import load_model  # noqa: E402
 
@@ -63,8 +64,14 @@ def mujoco_tip(m, forces, use_mjx):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mjx", action="store_true", help="use the MJX rollout instead of C MuJoCo")
-    ap.add_argument("--out", default=str(ROOT / "experiments" / "results" / "compare_reference.json"))
+    ap.add_argument("--out", help="results file (default: a new experiments/results/compare_reference-<UTC time>.json; "
+                                  "never an existing one)")
     args = ap.parse_args(argv)
+    try:
+        out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "compare_reference"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    prov = provenance(command_line("experiments.compare_reference", argv))
 
     m = load_model()
     params = R.FingerParams.from_mjmodel(m)
@@ -109,10 +116,7 @@ def main(argv=None):
     for name, r in results.items():
         for k, v in r["q_range_deg"].items():
             print(f"  {name:20s} {k:20s} {v}  beyond limits {r['beyond_mujoco_limits_deg'][k]:.1f}")
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as tmp:
-        pathlib.Path(tmp).write_text(json.dumps({"backend": backend, "dt_s": DT, "experiments": results}, indent=2))
+    write_json(out, {"backend": backend, "dt_s": DT, "experiments": results, "provenance": prov})
     print(f"\nwrote {out}")
 
 

@@ -2,11 +2,14 @@
 
 Each row is one ``python -m train TASK --controller C --seeds K --time-budget S`` run with a
 cold compilation cache (``--cache-dir ""``: the wall time includes compiling), written to
-``RUNS/TASK_C[_teacher]``.  ``--collect`` only reads the folders' ``metrics.json`` and prints
-the table (markdown) and writes ``--json``.
+``RUNS/TASK_C[_teacher]``.  ``--collect`` only reads the folders' ``metrics.json``.  Either way
+the table is printed (markdown) and written (``{"provenance": ..., "sha256": ..., "rows": [...]}``:
+the command, the commit, the machine, the sha256 of each row's ``metrics.json`` and of the
+reference path it read) to a new ``experiments/results/controllers-<UTC time>.json`` unless
+``--json`` names a file (never one that exists).
 
     python -m experiments.controller_table --runs runs/table --stream 0 --streams 2   # half the rows
-    python -m experiments.controller_table --runs runs/table --collect --json experiments/results/controllers.json
+    python -m experiments.controller_table --runs runs/table --collect [--json FILE.json]
 
 With ``--streams 2`` two processes share the rows, each pinned to one core (``taskset``).
 """
@@ -19,6 +22,8 @@ import os
 import pathlib
 import subprocess
 import sys
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
 
 ROWS = [  # (task, controller, extra arguments)
     ("step", "ctrnn", []), ("sine", "ctrnn", []), ("circle_1s", "ctrnn", []), ("grasp", "ctrnn", []),
@@ -53,8 +58,17 @@ def main(argv=None) -> int:
     ap.add_argument("--stream", type=int, default=0)
     ap.add_argument("--streams", type=int, default=1)
     ap.add_argument("--collect", action="store_true")
-    ap.add_argument("--json", type=pathlib.Path)
+    ap.add_argument("--json", type=pathlib.Path, help="results file (default: a new "
+                    "experiments/results/controllers-<UTC time>.json; never an existing one)")
     args = ap.parse_args(argv)
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     sha256_files, write_json)
+
+    try:
+        results = refuse_overwrite(args.json or new_results_path(REPO / "experiments" / "results", "controllers"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    prov = provenance(command_line("experiments.controller_table", argv))
     if not args.collect:
         for k, (task, ctrl, extra) in enumerate(ROWS):
             if k % args.streams != args.stream:
@@ -69,11 +83,12 @@ def main(argv=None) -> int:
                 cmd = ["taskset", "-c", str(args.stream), *cmd]
             print(" ".join(cmd), flush=True)
             subprocess.run(cmd, check=False, env=dict(os.environ))
-    rows = []
+    rows, read = [], []
     for task, ctrl, extra in ROWS:
         f = run_dir(args.runs, task, ctrl, extra) / "metrics.json"
         if not f.exists():
             continue
+        read += [f, *(REPO / a for a in extra if a.endswith(".csv"))]
         m = json.loads(f.read_text())
         cfg = json.loads((f.parent / "config.json").read_text())
         rows.append({"optimizer": m.get("optimizer"), "curriculum_stages": cfg.get("curriculum_stages", 1), "key_depth_max_mm": None if m.get("key_depth_max_m") is None else 1000 * m["key_depth_max_m"],
@@ -95,10 +110,8 @@ def main(argv=None) -> int:
         print(f"| {r['task']} | {r['controller']}{opt} | {r['init']} | {r['starts']} | **{r['fingertip_rmse_mm']:.2f}** | "
               f"{r['start_rmse_mm']:.1f} | {s.get('best', float('nan')):.2f} / {s.get('median', float('nan')):.2f} / "
               f"{s.get('worst', float('nan')):.1f} | {r['steps_best_start']} | {r['wall_s']:.0f} | {r['compile_s']:.0f} |")
-    if args.json:
-        from mjx_finger.io_utils import write_json
-
-        write_json(args.json, rows)
+    write_json(results, {"provenance": prov, "sha256": sha256_files(read), "rows": rows})
+    print(f"wrote {results}")
     return 0
 
 

@@ -25,7 +25,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 from mjx_finger.hand import tasks  # noqa: E402
 from mjx_finger.hand.bound import juncturae_bound  # noqa: E402
-from mjx_finger.io_utils import atomic_path, new_results_path, provenance, refuse_overwrite, write_json  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, atomic_path, new_results_path, provenance,  # noqa: E402
+                                 refuse_overwrite, write_json)
 
 
 def _save_ctrl(path: pathlib.Path, ctrl: np.ndarray) -> str:
@@ -46,7 +47,10 @@ def main(argv=None) -> int:
     p.add_argument("--skip-sweep", action="store_true")
     p.add_argument("--out", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
-    out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "hand_independence"))
+    try:
+        out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "hand_independence"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     record = {"provenance": provenance(" ".join(["python -m experiments.hand_independence", *(argv or sys.argv[1:])]))}
 
     m = tasks.task_model(0.0)

@@ -1,6 +1,6 @@
 """The real-finger table: thesis parameters vs identified vs leave-one-out (issue #7).
 
-    python -m experiments.identify_real_finger [--data ../shared/physical] [--fits DIR]
+    python -m experiments.identify_real_finger [--data ../shared/physical] [--fits DIR] [--out FILE.json]
 
 Scores, all replayed the same way (``mjx_finger.replay``: index-aligned, the data
 README's RMSE, C MuJoCo):
@@ -21,13 +21,16 @@ README's RMSE, C MuJoCo):
   sorted by x, not by time (``x_sorted_fraction``), so the index-aligned RMSE pairs the
   time with the x-order.
 
-Writes ``experiments/results/identification.json`` and prints markdown tables.
+Writes a new ``experiments/results/identification-<UTC time>.json`` unless ``--out`` names a file
+(never one that exists), with the command, the commit, the machine and the sha256 of every
+parameter set, model and recording it read, and prints markdown tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import pathlib
+import sys
 import time
 
 import numpy as np
@@ -39,7 +42,8 @@ from mjx_finger.real import recordings as D  # noqa: E402
 from mjx_finger.real.identified import PARAM_SPECS, load_identified_model, params_from_file  # noqa: E402
 from mjx_finger.sysid.batch import IPJ_DURATION_S, IPJ_FORCES_N, make_batch  # noqa: E402
 from mjx_finger.sysid.scoring import ipj_score, thesis_ipj_rms_deg  # noqa: E402
-from mjx_finger.io_utils import write_json  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance,  # noqa: E402
+                                 refuse_overwrite, sha256_files, write_json)
 from mjx_finger.model.finger import MODELS_DIR, load_model  # noqa: E402
 from mjx_finger.replay import replay  # noqa: E402
 
@@ -59,8 +63,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=str(REPO.parent / "shared" / "physical"))
     ap.add_argument("--fits", help="a sysid --loo output folder to take the leave-one-out parameters from")
-    ap.add_argument("--out", default=str(RESULTS / "identification.json"))
+    ap.add_argument("--out", help="results file (default: a new experiments/results/identification-<UTC time>.json; "
+                                  "never an existing one)")
     args = ap.parse_args(argv)
+    try:
+        out = refuse_overwrite(args.out or new_results_path(RESULTS, "identification"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    prov = provenance(command_line("experiments.identify_real_finger", argv))
+    data = pathlib.Path(args.data)
+    read = [data / "IPJ_coupling" / "ipj_coupling.csv", *(data / n / f"{n}{s}" for n in D.TRAJECTORIES
+                                                          for s in D.RECORDING_FILES),
+            MODELS_DIR / "finger.xml", MODELS_DIR / "finger_identified.xml", MODELS_DIR / "identified_params.json"]
     t0 = time.time()
     recs = D.load_recordings(args.data)
     ipj = D.load_ipj_coupling(pathlib.Path(args.data) / "IPJ_coupling")
@@ -76,6 +90,7 @@ def main(argv=None) -> int:
             loo_path = RESULTS / f"loo_{name}_params.json"
         loo = replay(load_identified_model(loo_path), rec)["errors"] if loo_path.exists() else None
         loo_path_fit = RESULTS / f"loo_path_{name}_params.json"
+        read += [loo_path, loo_path_fit]
         rows[name] = {
             "x_sorted_fraction": D.x_sorted_fraction(rec.tip_xz_m),
             "identified_path_metric": replay(path_m, rec)["errors"] if path_m is not None else None,
@@ -109,8 +124,9 @@ def main(argv=None) -> int:
               "alignment": "index (thesis): dt = 5 s/(N+1), row j at (j+1) dt; RMSE over x and z, m",
               "path_metric": "time-free (mjx_finger.real.recordings.path_errors): sqrt of the mean of (each measured point "
                              "to the simulated polyline)^2 and (each simulated row sample to its nearest measured "
-                             "point)^2, m"}
-    write_json(args.out, result)
+                             "point)^2, m",
+              "provenance": prov, "sha256": sha256_files(read)}
+    write_json(out, result)
 
     def f(e):
         return "-" if e is None else f"{e['rmse_m']:.4f} ({e['mean_error_m']:.4f})"
@@ -144,7 +160,7 @@ def main(argv=None) -> int:
     for k, v in table.items():
         print(f"| {k} | {', '.join(f'{x:.4g}' for x in v['identified'])} | "
               f"{', '.join(f'{x:.4g}' for x in v['thesis'])} | {v['bounds'][0]:g} .. {v['bounds'][1]:g} | {v['unit']} |")
-    print(f"\nwrote {args.out} ({time.time() - t0:.0f} s)")
+    print(f"\nwrote {out} ({time.time() - t0:.0f} s)")
     return 0
 
 

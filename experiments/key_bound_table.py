@@ -1,7 +1,7 @@
 """Print the static key-force bound of every variant of a surgery study.
 
     python -m experiments.key_bound_table [studies/keystroke_surgery.json] [--dt 0.002]
-                                    [--trained RUN/study.json] [--json OUT.json]
+                                    [--trained RUN/study.json] [--json FILE.json]
 
 For each variant (``mjx_finger.surgery.bound``): the largest downward key force the four
 tendons can hold at the intact keystroke's pressed posture (with the key's friction, and
@@ -9,6 +9,10 @@ with the normal force alone), the largest over every posture that presses the ke
 bottom (a grid of contact points x distal angles), and the force the key needs (its spring
 at the full stroke).  With ``--trained`` (a study's ``study.json``) the verdict column
 combines the bound with the trained result: presses / cannot / not found.
+
+The figures go to a new ``experiments/results/key_bounds-<UTC time>.json`` unless ``--json`` names
+a file (never one that exists), with the command, the commit, the machine and the sha256 of the
+study (and of ``--trained``).
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
 def main(argv=None) -> int:
-    from mjx_finger.io_utils import write_json
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     sha256_files, write_json)
     from mjx_finger.surgery.bound import evidence_verdict, variant_bounds
     from mjx_finger.surgery.study import StudyError, load_study, resolve_start_postures
 
@@ -31,8 +36,14 @@ def main(argv=None) -> int:
     p.add_argument("study", nargs="?", default=str(REPO / "studies" / "keystroke_surgery.json"))
     p.add_argument("--dt", type=float, default=0.002, help="the keystroke's control step (s), default 0.002")
     p.add_argument("--trained", help="a trained study's study.json: adds the verdict column")
-    p.add_argument("--json", help="also write the figures to this JSON file")
+    p.add_argument("--json", help="write the figures to this JSON file (default: a new "
+                   "experiments/results/key_bounds-<UTC time>.json; never an existing one)")
     args = p.parse_args(argv)
+    try:
+        out = refuse_overwrite(args.json or new_results_path(REPO / "experiments" / "results", "key_bounds"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    prov = provenance(command_line("experiments.key_bound_table", argv))
     try:
         study = load_study(args.study)
     except (StudyError, OSError) as err:
@@ -79,11 +90,12 @@ def main(argv=None) -> int:
         print(line, flush=True)
         rows.append(row)
     print(f"\n{len(rows)} variants in {time.perf_counter() - t0:.1f} s; dt {args.dt} s; study {args.study}")
-    if args.json:
-        study_file = pathlib.Path(args.study).resolve()
-        shown = study_file.relative_to(REPO) if study_file.is_relative_to(REPO) else study_file
-        write_json(args.json, {"study": str(shown), "dt_s": args.dt, "command": "python -m experiments.key_bound_table "
-                               + " ".join(argv if argv is not None else sys.argv[1:]), "variants": rows})
+    study_file = pathlib.Path(args.study).resolve()
+    shown = study_file.relative_to(REPO) if study_file.is_relative_to(REPO) else study_file
+    write_json(out, {"study": str(shown), "dt_s": args.dt, "command": "python -m experiments.key_bound_table "
+                     + " ".join(argv if argv is not None else sys.argv[1:]), "variants": rows, "provenance": prov,
+                     "sha256": sha256_files([args.study, *([args.trained] if args.trained else [])])})
+    print(f"wrote {out}")
     return 0
 
 

@@ -6,12 +6,14 @@ of any drawn movement: the median and the worst (mm).  A task whose worst distan
 passes through postures the training never visits.
 
     python -m experiments.movement_coverage [--n 1024] [--shares 0,0.25,0.75] [--out FILE.json]
+
+The figures go to a new ``experiments/results/movement_coverage-<UTC time>.json`` unless ``--out``
+names a file (never one that exists), with the command, the commit and the machine.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sys
 import time
@@ -43,11 +45,20 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=1024, help="movements per mix")
     ap.add_argument("--shares", default="0,0.25,0.75", help="posture-seeking shares to compare")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="experiments/results/movement_coverage.json")
+    ap.add_argument("--out", help="results file (default: a new experiments/results/movement_coverage-<UTC time>.json; "
+                                  "never an existing one)")
     args = ap.parse_args(argv)
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     write_json)
+
+    try:
+        out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "movement_coverage"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
     m = load_model(fixed_tendons=True)
     refs = {t: np.asarray(make_task(t, dt_s=m.opt.timestep, model=m).target.tip_xz_m)[::10] for t in TASKS}
-    res = {"command": " ".join(["python", *sys.argv]), "n": args.n, "seed": args.seed, "mixes": {}}
+    res = {"command": " ".join(["python", *sys.argv]), "n": args.n, "seed": args.seed, "mixes": {},
+           "provenance": provenance(command_line("experiments.movement_coverage", argv))}
     for share in (float(s) for s in args.shares.split(",")):
         t0 = time.perf_counter()
         moves = sample_movements(m, args.n, args.seed, MovementDistribution(posture_fraction=share))
@@ -61,11 +72,7 @@ def main(argv=None) -> int:
         print(f"posture share {share}: " + ", ".join(f"{t} {row[t]['median_mm']:.1f} / {row[t]['worst_mm']:.1f} mm"
                                                     for t in TASKS) + f" (median / worst; drawn in {draw_s:.0f} s)",
               flush=True)
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(res, indent=1))
-    tmp.replace(out)
+    write_json(out, res)
     print(f"wrote {out}")
     return 0
 

@@ -58,6 +58,19 @@ def sha256_file(path) -> str:
     return h.hexdigest()
 
 
+def sha256_files(paths, root=None) -> dict:
+    """``{name: sha256}`` of the files ``paths`` (a missing one is skipped), each named relative
+    to ``root`` (default: the checkout; ``../`` where it lies outside): what a results file
+    records of the parameters and data a run read."""
+    base = pathlib.Path(root or pathlib.Path(__file__).resolve().parents[1]).resolve()
+    out = {}
+    for p in paths:
+        p = pathlib.Path(p)
+        if p.is_file():
+            out[os.path.relpath(p.resolve(), base)] = sha256_file(p)
+    return out
+
+
 def new_results_path(folder, stem: str, suffix: str = ".json") -> pathlib.Path:
     """``folder/stem-<UTC time>.suffix``: where a benchmark writes its results unless told, so
     that a re-run writes a new file and never replaces a committed one."""
@@ -75,8 +88,16 @@ def refuse_overwrite(path) -> pathlib.Path:
     """``path`` if nothing is there yet; else :class:`ResultsExistError` naming it."""
     path = pathlib.Path(path)
     if path.exists():
-        raise ResultsExistError(f"{path} exists; results files are never written over: give another --out")
+        raise ResultsExistError(f"{path} exists; results files are never written over: name another file")
     return path
+
+
+def command_line(module: str, argv=None) -> str:
+    """``python -m MODULE ARGS``, the command a results file records: ``argv`` as a ``main(argv)``
+    was given it, else the process's arguments."""
+    import sys
+
+    return " ".join(["python", "-m", module, *(sys.argv[1:] if argv is None else argv)])
 
 
 def provenance(command: str | None = None) -> dict:
