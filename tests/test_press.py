@@ -230,3 +230,15 @@ def test_the_static_hold_tells_a_marginal_finger_from_an_able_one():
     # normal force alone does not, and held still the key stays short of 95 % of its stroke
     cert, f0, hold = measure([{"op": "weaken", "tendon": "all", "scale": 0.5}])
     assert cert.bound_n > cert.need_n > f0 and 0.5 < hold.fraction < 0.95
+
+
+def test_the_search_is_bounded_by_simulated_steps_and_repeats_itself():
+    m = load_model(piano_key=True, surgery=[{"op": "weaken", "tendon": "all", "scale": 0.5}])
+    cert = certificate.certify(m, config=COARSE)
+    qpos0, qvel0 = rest_state(m, rest_posture_rad())
+    config = search.SearchConfig(postures=3, step_budget=6000, time_budget_s=600.0)
+    runs = [search.search_press(m, qpos0, qvel0, cert.need_n, config, ranked=cert.ranked) for _ in range(2)]
+    for r in runs:
+        assert r.pressed is None and r.stopped_by == "steps" and r.steps >= 6000
+    assert runs[0].attempts == runs[1].attempts and runs[0].steps == runs[1].steps
+    assert runs[0].best.depth_max_m == runs[1].best.depth_max_m

@@ -98,7 +98,7 @@ def decide_variant(variant: dict, folder: pathlib.Path, config: PressStudyConfig
                                   progress_fn=lambda i, a: say(f"attempt {i} ({a.stage}): key {a.depth_max_m * 1e3:.2f} "
                                                                f"mm, held {a.held_s:.3f} s"))
         best = res.pressed or res.best
-        row["attempts"] = res.attempts
+        row.update({"attempts": res.attempts, "search_steps": res.steps, "search_stopped_by": res.stopped_by})
         if best is not None:
             evidence.write_evidence(folder, xml, qpos0, qvel0, actuators, best.record.ctrl_n, m.opt.timestep)
         if res.pressed is not None:

@@ -89,8 +89,12 @@ class SearchConfig:
     trajectory_config: trajectory.TrajectoryConfig = trajectory.TrajectoryConfig()
     refine_rounds: int = 12
     """Rounds of the local search after the first pass (4 rollouts a round)."""
-    time_budget_s: float = 360.0
-    """Stop searching this variant after this long (s of wall time)."""
+    step_budget: int = 24_000_000
+    """Stop searching this variant after this many simulated ``mj_step`` calls (every rollout's,
+    the tension optimisation's included): the search's extent, the same on any machine and load,
+    so a study's verdicts do not depend on how busy the CPU was."""
+    time_budget_s: float = 900.0
+    """...or after this long (s of wall time), whichever comes first: a cap for a slow machine."""
     seed: int = 0
     hold_margin_s: float = 0.0005
     """A press must hold this much longer than ``HOLD_S`` in the search (half a step: replays are
@@ -138,6 +142,27 @@ class SearchResult:
     """The best attempt (the press, else the one with the longest hold / deepest key)."""
     attempts: int
     wall_s: float
+    steps: int = 0
+    """``mj_step`` calls simulated (:attr:`SearchConfig.step_budget`)."""
+    stopped_by: str | None = None
+    """``"steps"`` or ``"time"`` where a budget ended the search, else None."""
+
+
+class Budget:
+    """The search's allowance: ``mj_step`` calls and wall time (:class:`SearchConfig`)."""
+
+    def __init__(self, steps: int, seconds: float):
+        self.steps_left, self.deadline = int(steps), time.perf_counter() + float(seconds)
+        self.spent = 0
+
+    def spend(self, steps: int) -> None:
+        self.spent += int(steps)
+        self.steps_left -= int(steps)
+
+    def exhausted(self) -> str | None:
+        if self.steps_left <= 0:
+            return "steps"
+        return "time" if time.perf_counter() > self.deadline else None
 
 
 def is_press(held_s: float, released: bool, margin_s: float = 0.0) -> bool:
@@ -260,9 +285,13 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
 
     attempts: list[Attempt] = []
 
+    budget = Budget(config.step_budget, config.time_budget_s)
+
     def consider(a: Attempt) -> bool:
         nonlocal best, n
         n += 1
+        if a.stage != "tensions":  # the tension stage counts its own rollouts
+            budget.spend(len(a.record.key_depth_m))
         if a.stage == "posture":
             attempts.append(a)
         if best is None or a.score > best.score:
@@ -272,7 +301,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
         return is_press(a.held_s, a.released, config.hold_margin_s)
 
     def out_of_time() -> bool:
-        return time.perf_counter() - t0 > config.time_budget_s
+        return budget.exhausted() is not None
 
     candidates = best_postures(m, need_n, config.postures, config.min_separation_deg, ranked)
     found: dict | None = None
@@ -295,7 +324,8 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
         return None
 
     def done(a: Attempt | None) -> SearchResult:
-        return SearchResult(a, a if a is not None else best, n, time.perf_counter() - t0)
+        return SearchResult(a, a if a is not None else best, n, time.perf_counter() - t0, budget.spent,
+                            None if a is not None else budget.exhausted())
 
     pressed = posture_pass(CONFIGS[:config.first_approaches])
     if pressed is not None or out_of_time() or found is None:
@@ -305,7 +335,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
             return done(None)
         record, _ = trajectory.optimise_tensions(
             m, qpos0, qvel0, seed.record, lambda r: is_press(*held_and_released(m, r), config.hold_margin_s),
-            config.trajectory_config, deadline_s=t0 + config.time_budget_s)
+            config.trajectory_config, budget=budget)
         a = _judge(m, seed.plan, record, seed.key_force_target_n, "tensions")
         if consider(a):
             return done(a)

@@ -324,8 +324,11 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
                          "variant toward the intact finger's movement (can it press *like before*?)")
     ap.add_argument("--no-video", dest="press_video", action="store_false",
                     help="press mode: no video per variant")
+    ap.add_argument("--step-budget", type=int, default=None,
+                    help="press mode: most simulated mj_step calls of search per variant, the same on any machine "
+                         "(default: mjx_finger.surgery.search.SearchConfig's)")
     ap.add_argument("--time-budget", type=float, default=None,
-                    help="press mode: most seconds of search per variant (default: "
+                    help="press mode: most seconds of search per variant, a cap for a slow machine (default: "
                          "mjx_finger.surgery.search.SearchConfig's)")
     ap.add_argument("--task", help=f"one of {', '.join(TASKS)} (default: the study's, else keystroke)")
     ap.add_argument("--out", required=True, help="output folder")
@@ -441,6 +444,11 @@ def _main_press(args, study: dict) -> int:
             print(f"error: --time-budget must be > 0 s, got {args.time_budget}", file=sys.stderr)
             return 2
         search_config = dataclasses.replace(search_config, time_budget_s=args.time_budget)
+    if args.step_budget is not None:
+        if not args.step_budget > 0:
+            print(f"error: --step-budget must be > 0 steps, got {args.step_budget}", file=sys.stderr)
+            return 2
+        search_config = dataclasses.replace(search_config, step_budget=args.step_budget)
     try:  # "at_deg": "start" is the keystroke's start posture, where every variant starts from
         resolve_start_postures(study["variants"], "keystroke", study.get("dt_s"))
     except (StudyError, ModelError) as err:

@@ -20,7 +20,6 @@ presses ends the optimisation.  The Jacobian's rollouts run together in C
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Callable
 
 import mujoco
@@ -99,11 +98,12 @@ def batched_rollout_fn(m: mujoco.MjModel, datas, qpos0, qvel0, ctrl: np.ndarray)
 
 
 def optimise_tensions(m: mujoco.MjModel, qpos0, qvel0, seed: PressRecord, is_pressed: Callable[[PressRecord], bool],
-                      config: TrajectoryConfig = TrajectoryConfig(), deadline_s: float | None = None,
+                      config: TrajectoryConfig = TrajectoryConfig(), budget=None,
                       progress_fn: Callable[[PressRecord], None] | None = None) -> tuple[PressRecord, bool]:
     """``(record, pressed)``: the first rollout for which ``is_pressed(record)`` holds, else the
-    deepest one, optimising from ``seed``'s tensions (the module docstring).  ``deadline_s``: a
-    ``time.perf_counter()`` value after which it stops with what it has.  ``progress_fn`` after
+    deepest one, optimising from ``seed``'s tensions (the module docstring).  ``budget``: a
+    :class:`search.Budget` (``spend(steps)``, ``exhausted()``): every rollout's steps are spent
+    from it, and it stops with what it has once the budget is exhausted.  ``progress_fn`` after
     each stage."""
     dt = m.opt.timestep
     upper = max_ctrl_n(m)
@@ -136,10 +136,12 @@ def optimise_tensions(m: mujoco.MjModel, qpos0, qvel0, seed: PressRecord, is_pre
 
         def residual(X, start=start, n_win=n_win):
             nonlocal best
-            if deadline_s is not None and time.perf_counter() > deadline_s:
+            if budget is not None and budget.exhausted():
                 raise TimeoutError
             ctrl = ctrl_of(X)
             qpos, depth = batched_rollout_fn(m, datas, qpos0, qvel0, ctrl)
+            if budget is not None:
+                budget.spend(ctrl.shape[0] * ctrl.shape[1])
             for b in np.argsort(-depth.max(axis=1)):
                 rec = record(ctrl[b], qpos[b], depth[b])
                 if is_pressed(rec):
