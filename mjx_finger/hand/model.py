@@ -38,20 +38,45 @@ def hand_fingers(spec_or_model) -> tuple[str, ...]:
     return tuple(n[: -len("_base")] for n in names if n.endswith("_base"))
 
 
+def key_y_m(spec: mujoco.MjSpec, fingers: Sequence[str], offsets_m: Mapping[str, float] | None = None) -> dict[str, float]:
+    """``{finger: y}`` of the keys under ``fingers`` (m, the hand's sideways axis): each finger's
+    MCP position plus its offset in ``offsets_m`` (m along y; the fingers sit at +y of the index,
+    so the index's key one key pitch away from the middle finger is ``{"index": -0.047}``).
+
+    Raises :class:`ModelError` for an offset of a finger without a key, a non-finite offset, or
+    two keys overlapping (centres closer than a key's width)."""
+    offsets_m = dict(offsets_m or {})
+    for f in fingers:
+        if spec.body(f"{f}_base") is None:
+            raise ModelError(f"the hand has no finger {f!r}; fingers: {list(hand_fingers(spec))}")
+    for f, off in offsets_m.items():
+        if f not in fingers:
+            raise ModelError(f"key offset for {f!r}, which has no key; keys under {list(fingers)}")
+        if isinstance(off, bool) or not (isinstance(off, (int, float)) and math.isfinite(off)):
+            raise ModelError(f"key offset of {f!r} must be a finite number of metres, got {off!r}")
+    ys = {f: float(spec.body(f"{f}_base").pos[1]) + float(offsets_m.get(f, 0.0)) for f in fingers}
+    for a in fingers:
+        for b in fingers:
+            if a < b and abs(ys[a] - ys[b]) < 2 * KEY_HALF_WIDTH_M:
+                raise ModelError(f"keys of {a!r} and {b!r} overlap: centres {1e3 * abs(ys[a] - ys[b]):.1f} mm apart, "
+                                 f"a key is {2e3 * KEY_HALF_WIDTH_M:.0f} mm wide")
+    return ys
+
+
 def add_keys(spec: mujoco.MjSpec, fingers: Sequence[str], *, stroke_m: float = KEY_STROKE_M,
-             mass_kg: float = KEY_MASS_KG, full_press_force_n: float = C.KEY_FULL_PRESS_FORCE_N) -> None:
+             mass_kg: float = KEY_MASS_KG, full_press_force_n: float = C.KEY_FULL_PRESS_FORCE_N,
+             offsets_m: Mapping[str, float] | None = None) -> None:
     """A piano key under each of ``fingers`` (``<finger>_key``): the finger's key
     (:func:`mjx_finger.model.finger.add_piano_key`: the thesis' placement, a spring of 10 N at the bottom
-    of the stroke, gravity-compensated, the same contact) at that finger's sideways position."""
+    of the stroke, gravity-compensated, the same contact) at that finger's sideways position, moved
+    sideways by ``offsets_m[finger]`` (m along y, :func:`key_y_m`)."""
     for name, value in (("stroke_m", stroke_m), ("mass_kg", mass_kg), ("full_press_force_n", full_press_force_n)):
         if not (value > 0 and math.isfinite(value)):
             raise ModelError(f"piano key {name} must be > 0, got {value}")
     half_h = KEY_HEIGHT_M / 2
+    ys = key_y_m(spec, fingers, offsets_m)
     for f in fingers:
-        base = spec.body(f"{f}_base")
-        if base is None:
-            raise ModelError(f"the hand has no finger {f!r}; fingers: {list(hand_fingers(spec))}")
-        y = float(base.pos[1])
+        y = ys[f]
         key = spec.worldbody.add_body(name=f"{f}_key", pos=[C.KEY_FRONT_X_M, y, C.KEY_TOP_Z_M], gravcomp=1.0)
         key.add_joint(name=f"{f}_key", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[-stroke_m, 0.0],
                       limited=mujoco.mjtLimited.mjLIMITED_TRUE, stiffness=[full_press_force_n / stroke_m, 0, 0],
@@ -68,8 +93,9 @@ def add_keys(spec: mujoco.MjSpec, fingers: Sequence[str], *, stroke_m: float = K
 
 def load_hand_spec(path: str | pathlib.Path | None = None, *, fingers: Sequence[str] | None = None,
                    abduction: str | None = None, split_io: bool = True, piano_keys: bool | Sequence[str] = False,
-                   key_stroke_m: float = KEY_STROKE_M, juncturae_n_m: float = 0.0,
-                   surgery: Sequence[Mapping] = (), timestep_s: float | None = None) -> mujoco.MjSpec:
+                   key_stroke_m: float = KEY_STROKE_M, key_offsets_m: Mapping[str, float] | None = None,
+                   juncturae_n_m: float = 0.0, surgery: Sequence[Mapping] = (),
+                   timestep_s: float | None = None) -> mujoco.MjSpec:
     """The hand as an ``MjSpec`` with the options of :func:`load_hand` applied."""
     if fingers is None and abduction is None and split_io and path is None:
         spec = parse_spec(HAND_XML)
@@ -90,7 +116,10 @@ def load_hand_spec(path: str | pathlib.Path | None = None, *, fingers: Sequence[
             raise ModelError(f"timestep_s must be > 0, got {timestep_s}")
         spec.option.timestep = timestep_s
     if piano_keys:
-        add_keys(spec, names if piano_keys is True else list(piano_keys), stroke_m=key_stroke_m)
+        add_keys(spec, names if piano_keys is True else list(piano_keys), stroke_m=key_stroke_m,
+                 offsets_m=key_offsets_m)
+    elif key_offsets_m:
+        raise ModelError("key_offsets_m needs keys: load_hand(piano_keys=True, key_offsets_m=...)")
     mods = list(surgery)
     if juncturae_n_m:
         mods.insert(0, {"op": "juncturae", "stiffness_n_m": juncturae_n_m})
@@ -108,6 +137,9 @@ def load_hand(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMod
       abduction: ``"free"``, ``"locked"`` (a joint equality holds it at 0) or ``"none"``.
       split_io: the interosseous as radial and ulnar slips (default) or one IO.
       piano_keys: True (a key under every finger) or finger names; ``key_stroke_m`` its travel.
+      key_offsets_m: ``{finger: offset}`` moves that finger's key sideways (m along y, the
+        hand's sideways axis; the other fingers sit at +y of the index): ``{"index": -0.047}``
+        is the key one pitch away from the middle finger (:func:`key_y_m`).
       juncturae_n_m: the juncturae's stiffness between neighbouring EDs (N/m; 0: none).
       surgery: hand ops (:mod:`mjx_finger.hand.couplings`), after the juncturae.
       timestep_s: the step (s), default 0.001.

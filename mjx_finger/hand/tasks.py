@@ -15,6 +15,10 @@ the hold window, the neighbour's key below 1 mm, the neighbour's joints beyond 6
 band (when asked), a small cost on every tension.  Every candidate rollout is checked with
 :func:`assess`; the first that meets the task ends the search and is replayed step by step
 (:func:`mjx_finger.hand.sim.rollout_c`).
+
+The sideways reach (:func:`reach_model`) is the same task with the presser's key one key pitch
+away from the neighbour; its start (:func:`reach_start`) swings the finger over that key, since
+from every tension 0 the pad misses it and the residual has no gradient.
 """
 
 from __future__ import annotations
@@ -80,10 +84,33 @@ class Assessment:
 
 
 def task_model(juncturae_n_m: float = 0.0, *, timestep_s: float = 0.002, surgery=(),
-               fingers: tuple[str, str] = ("index", "middle")) -> mujoco.MjModel:
-    """The two-finger hand with a key under each finger (ab/adduction free)."""
+               fingers: tuple[str, str] = ("index", "middle"), key_offsets_m=None) -> mujoco.MjModel:
+    """The two-finger hand with a key under each finger (ab/adduction free), a key moved
+    sideways by ``key_offsets_m`` (:func:`mjx_finger.hand.model.key_y_m`)."""
     return load_hand(fingers=fingers, piano_keys=True, timestep_s=timestep_s, juncturae_n_m=juncturae_n_m,
-                     surgery=surgery)
+                     surgery=surgery, key_offsets_m=key_offsets_m)
+
+
+REACH_OFFSETS_M = {"index": -0.047}
+"""The sideways reach: the index's key one key pitch (the MCP spacing) away from the middle finger."""
+REACH_SLIP = "index_IOu"
+"""The index's slip on its side away from the middle finger (-y in ``models/hand.xml``)."""
+
+
+def reach_model(**options) -> mujoco.MjModel:
+    """:func:`task_model` with the index's key moved by :data:`REACH_OFFSETS_M`."""
+    return task_model(key_offsets_m=REACH_OFFSETS_M, **options)
+
+
+def reach_start(m: mujoco.MjModel, slip_n: float, knots: int = 9) -> np.ndarray:
+    """Knot values for :func:`optimise_press` with :data:`REACH_SLIP` at ``slip_n`` at every knot,
+    every other tension 0: from every tension 0 the pad misses the offset key and the residual
+    has no gradient; the slip swings the finger over it."""
+    live = list(live_actuators(m))
+    a = m.actuator(REACH_SLIP).id
+    x0 = np.zeros((knots, len(live)))
+    x0[:, live.index(a)] = slip_n / m.actuator_ctrlrange[a, 1]
+    return x0.ravel()
 
 
 def _flexion_qpos(m: mujoco.MjModel, finger: str) -> np.ndarray:
@@ -113,6 +140,32 @@ def assess(m: mujoco.MjModel, task: PressTask, qpos: np.ndarray) -> Assessment:
                       neighbour_max_depth_mm=1e3 * float(dn.max()), neighbour_max_joint_deg=dev_deg)
 
 
+def live_actuators(m: mujoco.MjModel) -> np.ndarray:
+    """The actuators the knots move (gain != 0: a cut one transmits nothing), in order."""
+    return np.where(m.actuator_ctrlrange[:, 1] * (m.actuator_gainprm[:, 0] != 0) > 0)[0]
+
+
+def _knots(m: mujoco.MjModel, knots: int, duration_s: float):
+    """(live actuators, their maxima, the interpolation weights ``[T, knots]``) of the knot tensions."""
+    T = int(round(duration_s / m.opt.timestep))
+    weights = np.stack([np.interp(np.arange(T) * m.opt.timestep, np.linspace(0.0, duration_s, knots), e)
+                        for e in np.eye(knots)], axis=1)
+    return live_actuators(m), m.actuator_ctrlrange[:, 1], weights
+
+
+def knot_ctrl(m: mujoco.MjModel, X: np.ndarray, knots: int = 9, duration_s: float = 1.0) -> np.ndarray:
+    """Tensions ``[T, nu]`` (or ``[B, T, nu]`` for ``X [n, B]``) of knot values ``X``: each live
+    actuator's fraction of its maximum at ``knots`` times (knot-major), linear in between."""
+    live, upper, weights = _knots(m, knots, duration_s)
+    X = np.asarray(X, float)
+    one = X.ndim == 1
+    X = X[:, None] if one else X
+    vals = X.T.reshape(X.shape[1], knots, len(live)) * upper[live]
+    ctrl = np.zeros((X.shape[1], len(weights), m.nu))
+    ctrl[:, :, live] = np.einsum("tk,bka->bta", weights, vals)
+    return ctrl[0] if one else ctrl
+
+
 @dataclasses.dataclass(frozen=True)
 class PressResult:
     x: np.ndarray
@@ -131,11 +184,7 @@ def optimise_press(m: mujoco.MjModel, task: PressTask = PressTask(), config: Opt
     """Tensions for ``task`` by least squares over tension knots (module docstring)."""
     t_start = time.perf_counter()
     dt = m.opt.timestep
-    T = int(round(task.duration_s / dt))
-    times = np.arange(T) * dt
-    knot_t = np.linspace(0.0, task.duration_s, config.knots)
-    upper = m.actuator_ctrlrange[:, 1] * (m.actuator_gainprm[:, 0] != 0)
-    live = np.where(upper > 0)[0]
+    live, _, _ = _knots(m, config.knots, task.duration_s)
     stroke = -float(m.jnt_range[m.joint(f"{task.presser}_key").id][0])
     kp, kn = key_qpos_index(m, task.presser), key_qpos_index(m, task.neighbour)
     nj = _flexion_qpos(m, task.neighbour)
@@ -147,14 +196,10 @@ def optimise_press(m: mujoco.MjModel, task: PressTask = PressTask(), config: Opt
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.zeros(mujoco.mj_stateSize(m, kind))
     mujoco.mj_getState(m, d, state0, kind)
-    weights = np.stack([np.interp(times, knot_t, e) for e in np.eye(config.knots)], axis=1)  # [T, knots]
     counts = {"rollouts": 0, "iterations": 0}
 
     def ctrl_of(X):  # [n, B] -> [B, T, nu]
-        vals = X.T.reshape(X.shape[1], config.knots, len(live)) * upper[live]
-        ctrl = np.zeros((X.shape[1], T, m.nu))
-        ctrl[:, :, live] = np.einsum("tk,bka->bta", weights, vals)
-        return ctrl
+        return knot_ctrl(m, X, config.knots, task.duration_s)
 
     def qpos_of(ctrl):
         states, _ = mj_rollout.rollout(m, datas, state0[None], ctrl)

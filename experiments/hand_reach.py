@@ -1,0 +1,215 @@
+"""The hand's sideways reach and the shared-flexor sweep (docs/hand.md).
+
+``--task reach``: the index presses a key one key pitch (47 mm) away from the middle finger
+(:func:`mjx_finger.hand.tasks.reach_model`), the middle finger's key <= 2 mm.  From every
+tension 0 the pad misses the key and the residual has no gradient, so the start is the slip on
+the side away from the middle finger (:func:`mjx_finger.hand.tasks.reach_start`: ``index_IOu``
+at ``--start-slip-n`` at every knot, every other tension 0); the start's own assessment is
+recorded beside the trained one.  Then the same reach with the middle finger also still (within
+``--still-deg``), started from the trained reach's tensions.
+
+``--task shared_flexor``: the independence task (the index presses its own key, the middle
+finger's key <= 2 mm and its flexion joints within ``--still-deg`` of their start) with one
+belly on both FPs, over the split's stiffness.  Each stiffness tries starts in order (the last
+pressing stiffness's tensions, every tension 0, then seeded random tensions; each at most
+``--attempt-s``) until one presses or its ``--budget-s`` is spent; the verdict is ``presses``
+(the replayed rollout meets the task), ``cannot`` (:func:`mjx_finger.hand.bound.shared_flexor_bound`,
+the presser's joint limits given ``--limit-margin-deg``) or ``undecided``.
+
+Writes ``--out`` (a new ``experiments/results/hand_reach-<UTC>.json`` unless given) and the
+tensions beside it (``<stem>_reach.npz``, ``<stem>_reach_still.npz``, ``<stem>_sf<k>.npz``);
+never over an existing file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import pathlib
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+from mjx_finger.hand import tasks  # noqa: E402
+from mjx_finger.hand.bound import shared_flexor_bound  # noqa: E402
+from mjx_finger.hand.model import finger_joints  # noqa: E402
+from mjx_finger.hand.sim import rollout_c  # noqa: E402
+from mjx_finger.io_utils import atomic_path, new_results_path, provenance, refuse_overwrite, write_json  # noqa: E402
+
+FP_ARMS_M = np.array([0.022, 0.021, 0.012])
+"""The FP's moment arms at MCP, PIP, DIP (m, constant: pulley-routed)."""
+
+
+def _save_ctrl(path: pathlib.Path, ctrl: np.ndarray) -> str:
+    refuse_overwrite(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, ctrl_n=ctrl)
+    return hashlib.sha256(ctrl.tobytes()).hexdigest()
+
+
+def reach_figures(m, qpos: np.ndarray) -> dict:
+    """The index's ab/adduction and its pad's sideways position over ``qpos [T, nq]``."""
+    abd = np.degrees(qpos[:, m.joint("index_MCP_abd").qposadr[0]])
+    d = mujoco.MjData(m)
+    pad = m.geom("index_fingertip_pad").id
+    ys = []
+    for q in qpos[_down(m, qpos)]:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        ys.append(float(d.geom_xpos[pad, 1]))
+    return {"max_abs_mcp_abd_deg": float(np.abs(abd).max()), "mcp_abd_range_deg": [float(abd.min()), float(abd.max())],
+            "index_past_limit_deg": limit_excess_deg(m, qpos, "index"),
+            "key_y_m": float(m.body("index_key").pos[1]),
+            "pad_y_while_down_m": [min(ys), max(ys)] if ys else None}
+
+
+def run_reach(args, out: pathlib.Path) -> dict:
+    m = tasks.reach_model()
+    config = tasks.OptimiserConfig(threads=args.threads, time_budget_s=args.reach_budget_s)
+    x0 = tasks.reach_start(m, args.start_slip_n, config.knots)
+    t0 = time.perf_counter()
+    r = tasks.optimise_press(m, tasks.PressTask(), config, x0=x0)
+    wall = time.perf_counter() - t0
+    start_q = rollout_c(m, tasks.knot_ctrl(m, x0, config.knots, tasks.PressTask().duration_s))[0][:-1]
+    rec = {"key_offsets_m": tasks.REACH_OFFSETS_M, "start": {"slip": tasks.REACH_SLIP, "tension_n": args.start_slip_n,
+                                                        **r.start.as_dict(), **reach_figures(m, start_q)},
+           "trained": {**r.assessment.as_dict(), **reach_figures(m, r.qpos)}, "wall_s": wall, "threads": args.threads,
+           "iterations": r.iterations, "rollouts": r.rollouts,
+           "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach.npz"), r.ctrl_n)}
+    print(f"reach: start {r.start}\n       trained {r.assessment} {wall:.1f} s, "
+          f"max |MCP_abd| {rec['trained']['max_abs_mcp_abd_deg']:.2f} deg", flush=True)
+    task = tasks.PressTask(neighbour_still_deg=args.still_deg)
+    t0 = time.perf_counter()
+    s = tasks.optimise_press(m, task, config, x0=r.x)
+    wall = time.perf_counter() - t0
+    rec["still"] = {"neighbour_still_deg": args.still_deg, "start": "the trained reach", "start_assessment":
+                    s.start.as_dict(), "trained": {**s.assessment.as_dict(), **reach_figures(m, s.qpos)},
+                    "wall_s": wall, "iterations": s.iterations, "rollouts": s.rollouts,
+                    "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach_still.npz"), s.ctrl_n)}
+    print(f"reach, middle finger still: {s.assessment} {wall:.1f} s", flush=True)
+    return rec
+
+
+def shared_model(stiffness_n_m: float):
+    return tasks.task_model(surgery=[{"op": "shared_flexor", "fingers": ["index", "middle"],
+                                      "split_stiffness_n_m": stiffness_n_m}])
+
+
+def _hold_figures(m, r: tasks.PressResult) -> dict:
+    """The index's and the middle finger's FP excursions, the belly's, the middle ED's and the
+    index FS's tensions (max over the run), how far the index's joints go past their ranges."""
+    q = r.qpos
+    ip = [m.joint(f"index_{j}").qposadr[0] for j in ("MCP", "PIP", "DIP")]
+    mp = [m.joint(f"middle_{j}").qposadr[0] for j in ("MCP", "PIP", "DIP")]
+    belly = r.ctrl_n[:, m.actuator("FP_shared").id]
+    return {"index_fp_excursion_max_m": float((q[:, ip] @ FP_ARMS_M).max()),
+            "index_fp_excursion_min_while_down_m": float((q[_down(m, q)][:, ip] @ FP_ARMS_M).min(initial=np.inf)),
+            "middle_fp_excursion_max_m": float((q[:, mp] @ FP_ARMS_M).max()), "belly_max_n": float(belly.max()),
+            "middle_ed_max_n": float(r.ctrl_n[:, m.actuator("middle_ED").id].max()),
+            "index_fs_max_n": float(r.ctrl_n[:, m.actuator("index_FS").id].max()),
+            "index_past_limit_deg": limit_excess_deg(m, q, "index")}
+
+
+def _down(m, q: np.ndarray) -> np.ndarray:
+    """Samples with the index's key >= 95 % down."""
+    key = m.joint("index_key")
+    return -q[:, key.qposadr[0]] >= tasks.FULL_PRESS_FRACTION * -float(m.jnt_range[key.id][0])
+
+
+def limit_excess_deg(m, q: np.ndarray, finger: str) -> float:
+    """How far (deg) ``finger``'s joints go past their ranges over ``q [T, nq]`` (the limits are soft)."""
+    worst = 0.0
+    for name in finger_joints(m, finger):
+        j = m.joint(name)
+        lo, hi = m.jnt_range[j.id]
+        x = q[:, j.qposadr[0]]
+        worst = max(worst, float(np.degrees(np.maximum(lo - x, x - hi).max())))
+    return worst
+
+
+def _score(a: tasks.Assessment) -> tuple:
+    """Which of two attempts is the better try: met, then the neighbour kept, then the hold."""
+    return a.met, a.neighbour_up and a.neighbour_still is not False, a.held_s
+
+
+def run_shared_flexor(args, out: pathlib.Path) -> dict:
+    bound = shared_flexor_bound(still_deg=args.still_deg, limit_margin_deg=args.limit_margin_deg)
+    hard = shared_flexor_bound(still_deg=args.still_deg)
+    rec = {"hard_limits_critical_stiffness_n_m": hard.critical_stiffness_n_m,
+           "limit_margin_deg": args.limit_margin_deg, "bound": {**{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(bound).items()},
+                     "neighbour_fp_max_n": bound.neighbour_fp_max_n,
+                     "critical_stiffness_n_m": bound.critical_stiffness_n_m}}
+    task = tasks.PressTask(neighbour_still_deg=args.still_deg)
+    x_prev, rows = None, []
+    for k in (float(s) for s in args.stiffness.split(",")):
+        m = shared_model(k)
+        n = len(tasks.live_actuators(m)) * tasks.OptimiserConfig().knots
+        rng = np.random.default_rng(int(k))
+        starts = ([("previous", x_prev)] if x_prev is not None else []) + [("zero", np.zeros(n))]
+        t_k, attempts, best = time.perf_counter(), [], None
+        while True:
+            left = args.budget_s - (time.perf_counter() - t_k)
+            if left <= 1.0:
+                break
+            name, x0 = starts.pop(0) if starts else (f"random{len(attempts)}", rng.uniform(0.0, 0.3, n))
+            config = tasks.OptimiserConfig(threads=args.threads, time_budget_s=min(left, args.attempt_s))
+            r = tasks.optimise_press(m, task, config, x0=x0)
+            attempts.append({"start": name, "met": r.assessment.met, "wall_s": r.wall_s, "held_s": r.assessment.held_s,
+                             "neighbour_max_joint_deg": r.assessment.neighbour_max_joint_deg})
+            if best is None or _score(r.assessment) > _score(best.assessment):
+                best = r
+            if r.assessment.met:
+                break
+        a = best.assessment
+        verdict = "presses" if a.met else ("cannot" if bound.verdict(k) == "cannot" else "undecided")
+        if a.met and bound.verdict(k) == "cannot":
+            verdict = "contradiction"
+        row = {"stiffness_n_m": k, "verdict": verdict, "bound_ed_needed_n": bound.needed_n(k),
+               "bound_presser_max_excursion_m": bound.presser_max_excursion_m(k), "assessment": a.as_dict(),
+               **_hold_figures(m, best), "wall_s": time.perf_counter() - t_k, "attempts": attempts}
+        if a.met:
+            row["ctrl_sha256"] = _save_ctrl(out.with_name(f"{out.stem}_sf{int(k)}.npz"), best.ctrl_n)
+            x_prev = best.x
+        rows.append(row)
+        print(f"k {k:8.0f} N/m  {verdict:10s} held {a.held_s:.3f} s  middle {a.neighbour_max_depth_mm:.2f} mm "
+              f"{a.neighbour_max_joint_deg:.2f} deg  index FP exc {1e3 * row['index_fp_excursion_max_m']:.2f} mm "
+              f"(bound <= {1e3 * row['bound_presser_max_excursion_m']:.2f})  belly {row['belly_max_n']:.1f} N  "
+              f"past limits {row['index_past_limit_deg']:.1f} deg  "
+              f"{len(attempts)} starts {row['wall_s']:.1f} s", flush=True)
+    rec["sweep"] = rows
+    return rec
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--task", choices=("reach", "shared_flexor", "all"), default="all")
+    p.add_argument("--start-slip-n", type=float, default=10.0, help="the reach's start: the slip's tension (N)")
+    p.add_argument("--reach-budget-s", type=float, default=540.0)
+    p.add_argument("--stiffness", default="0,1000,3000,10000,30000,100000",
+                   help="the split's stiffnesses (N/m), comma separated, in the order run")
+    p.add_argument("--budget-s", type=float, default=60.0, help="optimiser time per stiffness (s)")
+    p.add_argument("--attempt-s", type=float, default=30.0, help="optimiser time per start (s)")
+    p.add_argument("--still-deg", type=float, default=5.0)
+    p.add_argument("--limit-margin-deg", type=float, default=5.0,
+                   help="the bound's give of the presser's joint limits (deg; the limits are soft)")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", type=pathlib.Path, default=None)
+    args = p.parse_args(argv)
+    out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "hand_reach"))
+    record = {"provenance": provenance(" ".join(["python -m experiments.hand_reach", *(argv or sys.argv[1:])]))}
+    if args.task in ("reach", "all"):
+        record["reach"] = run_reach(args, out)
+    if args.task in ("shared_flexor", "all"):
+        record["shared_flexor"] = run_shared_flexor(args, out)
+    write_json(out, record)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
