@@ -1,5 +1,6 @@
 """The hand (mjx_finger.hand): its MJCF, the one-finger regression, MJX against C, gradients
-against finite differences at a joint limit and in key contact, the couplings, the task."""
+against finite differences at a joint limit and in key contact, the couplings, the tasks (the
+sideways reach replayed from its committed tensions), the bounds."""
 
 import subprocess
 import sys
@@ -13,7 +14,7 @@ from mujoco import mjx
 
 from conftest import REPO
 from mjx_finger.hand import builder, couplings, sim, tasks
-from mjx_finger.hand.bound import juncturae_bound
+from mjx_finger.hand.bound import juncturae_bound, shared_flexor_bound
 from mjx_finger.hand.model import HAND_XML, key_qpos_index, load_hand
 from mjx_finger.model.finger import load_model
 from mjx_finger.sim.rollout import rollout_c as finger_rollout_c
@@ -223,3 +224,57 @@ def test_hand_video_frames_show_the_hand(tmp_path):
     rgba = m.tendon_rgba.copy()
     assert write_hand_video(m, qpos[:-1], ctrl, tmp_path / "hand.mp4", slowmo=1.0, width=320, height=240) == 6
     assert np.array_equal(m.tendon_rgba, rgba)  # the model's colours are left as they were
+
+
+REACH_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261224T201746Z"
+"""``python -m experiments.hand_reach``'s results (docs/hand.md)."""
+
+
+def test_reach_key_sits_one_pitch_over_and_bad_offsets_fail():
+    m = tasks.reach_model()
+    index_y, middle_y = (float(m.body(f"{f}_base").pos[1]) for f in ("index", "middle"))
+    assert m.body("index_key").pos[1] == pytest.approx(index_y - builder.FINGER_SPACING_M, abs=1e-12)
+    assert m.body("middle_key").pos[1] == pytest.approx(middle_y, abs=1e-12)  # the neighbour's key stays put
+    plain = tasks.task_model()
+    assert np.allclose(m.body("index_key").pos[[0, 2]], plain.body("index_key").pos[[0, 2]])
+    two = dict(fingers=("index", "middle"), piano_keys=True)
+    for offsets, message in (({"index": 0.01}, "overlap"), ({"ring": -0.047}, "has no key"),
+                             ({"index": float("nan")}, "finite"), ({"index": "far"}, "finite")):
+        with pytest.raises(ModelError, match=message):
+            load_hand(**two, key_offsets_m=offsets)
+    with pytest.raises(ModelError, match="needs keys"):
+        load_hand(fingers=("index", "middle"), key_offsets_m={"index": -0.047})
+
+
+def test_reach_replayed_from_its_tensions_meets_the_task_and_its_start_does_not():
+    m = tasks.reach_model()
+    abd = m.joint("index_MCP_abd").qposadr[0]
+    start = tasks.knot_ctrl(m, tasks.reach_start(m, 10.0))
+    a0 = tasks.assess(m, tasks.PressTask(), sim.rollout_c(m, start)[0][:-1])
+    assert not a0.pressed and a0.presser_max_depth_mm < 5.0  # measured 3.36 mm, held 0 s
+    for suffix, task in (("_reach.npz", tasks.PressTask()), ("_reach_still.npz", tasks.PressTask(neighbour_still_deg=5.0))):
+        ctrl = np.load(REACH_RESULTS.with_name(REACH_RESULTS.name + suffix))["ctrl_n"]
+        qpos = sim.rollout_c(m, ctrl)[0][:-1]
+        a = tasks.assess(m, task, qpos)
+        assert a.met and a.held_s >= 0.2 and a.neighbour_max_depth_mm <= 2.0, (suffix, a)
+        assert np.degrees(qpos[:, abd].min()) < -15.0  # the MCP ab/adducts away from the middle finger
+
+
+def test_shared_flexor_bound_never_rules_out_a_still_neighbour_at_5_deg():
+    b = shared_flexor_bound(still_deg=5.0)
+    assert b.presser_min_excursion_m < b.neighbour_max_excursion_m  # measured 3.02 < 4.80 mm
+    assert b.critical_stiffness_n_m == float("inf") and b.verdict(1e6) == "open"
+    assert 20.0 < b.neighbour_fp_max_n < 23.0  # (40 N - 13.64 N) x 18 / 22 mm
+    caps = [b.presser_max_excursion_m(k) for k in (1e3, 1e4, 1e5)]
+    assert caps[0] > caps[1] > caps[2] > b.neighbour_max_excursion_m
+    # a stiff split's press (the sweep's committed tensions) is flat: its FP excursion inside the window
+    m = tasks.task_model(surgery=[{"op": "shared_flexor", "fingers": ["index", "middle"],
+                                   "split_stiffness_n_m": 100000.0}])
+    qpos = sim.rollout_c(m, np.load(REACH_RESULTS.with_name(REACH_RESULTS.name + "_sf100000.npz"))["ctrl_n"])[0][:-1]
+    assert tasks.assess(m, tasks.PressTask(neighbour_still_deg=5.0), qpos).met
+    ip = [m.joint(f"index_{j}").qposadr[0] for j in ("MCP", "PIP", "DIP")]
+    assert (qpos[:, ip] @ np.array([0.022, 0.021, 0.012])).max() <= caps[2]
+    # a tighter band gives a stiffness only with hard limits; the limits' give (5 deg) removes it
+    tight = shared_flexor_bound(still_deg=2.0)  # grid 41: 21 misses the minimum (4.45 mm, not 3.02)
+    assert 10000.0 < tight.critical_stiffness_n_m < 30000.0
+    assert shared_flexor_bound(still_deg=2.0, limit_margin_deg=5.0).critical_stiffness_n_m == float("inf")
