@@ -3,7 +3,7 @@
 ``--task reach``: the index presses a key one key pitch (47 mm) away from the middle finger
 (:func:`mjx_finger.hand.tasks.reach_model`), the middle finger's key <= 2 mm.  From every
 tension 0 the pad misses the key and the residual has no gradient, so the start is the slip on
-the side away from the middle finger (:func:`mjx_finger.hand.tasks.reach_start`: ``index_IOu``
+the side away from the middle finger (:func:`mjx_finger.hand.tasks.reach_start`: ``index_IOr``
 at ``--start-slip-n`` at every knot, every other tension 0); the start's own assessment is
 recorded beside the trained one.  Then the same reach with the middle finger also still (within
 ``--still-deg``), started from the trained reach's tensions.
@@ -85,11 +85,15 @@ def run_reach(args, out: pathlib.Path) -> dict:
           f"max |MCP_abd| {rec['trained']['max_abs_mcp_abd_deg']:.2f} deg", flush=True)
     task = tasks.PressTask(neighbour_still_deg=args.still_deg)
     t0 = time.perf_counter()
-    s = tasks.optimise_press(m, task, config, x0=r.x)
+    s = start = tasks.optimise_press(m, task, config, x0=r.x)
+    rounds, iterations, rollouts = 1, s.iterations, s.rollouts
+    while not s.assessment.met and rounds < args.still_rounds and time.perf_counter() - t0 < args.reach_budget_s:
+        s = tasks.optimise_press(m, task, config, x0=s.x)  # the least squares again, from where it stopped
+        rounds, iterations, rollouts = rounds + 1, iterations + s.iterations, rollouts + s.rollouts
     wall = time.perf_counter() - t0
     rec["still"] = {"neighbour_still_deg": args.still_deg, "start": "the trained reach", "start_assessment":
-                    s.start.as_dict(), "trained": {**s.assessment.as_dict(), **reach_figures(m, s.qpos)},
-                    "wall_s": wall, "iterations": s.iterations, "rollouts": s.rollouts,
+                    start.start.as_dict(), "trained": {**s.assessment.as_dict(), **reach_figures(m, s.qpos)},
+                    "wall_s": wall, "rounds": rounds, "iterations": iterations, "rollouts": rollouts,
                     "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach_still.npz"), s.ctrl_n)}
     print(f"reach, middle finger still: {s.assessment} {wall:.1f} s", flush=True)
     return rec
@@ -195,6 +199,8 @@ def main(argv=None) -> int:
     p.add_argument("--budget-s", type=float, default=60.0, help="optimiser time per stiffness (s)")
     p.add_argument("--attempt-s", type=float, default=30.0, help="optimiser time per start (s)")
     p.add_argument("--still-deg", type=float, default=5.0)
+    p.add_argument("--still-rounds", type=int, default=4,
+                   help="the still reach's least squares restarted from where it stopped, at most this many times")
     p.add_argument("--limit-margin-deg", type=float, default=5.0,
                    help="the bound's give of the presser's joint limits (deg; the limits are soft)")
     p.add_argument("--threads", type=int, default=1)

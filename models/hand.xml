@@ -9,11 +9,11 @@
     <material name="pulley" rgba="0.6 0.6 0.6 0.25" />
   </asset>
   <worldbody>
-    <camera name="side" quat="0.707107 0.707107 0 0" pos="0.07 -0.62 -0.04" />
-    <camera name="oblique" quat="0.757886 0.474982 0.237491 0.378943" pos="0.45 -0.2795 0.25" />
-    <light name="key_light" pos="0.1 -0.6 0.5" dir="0 0.780869 -0.624695" diffuse="0.8 0.8 0.8" />
+    <camera name="side" quat="0 0 0.707107 0.707107" pos="0.07 0.62 -0.04" />
+    <camera name="oblique" quat="0.378943 0.237491 0.474982 0.757886" pos="0.45 0.2795 0.25" />
+    <light name="key_light" pos="0.1 0.6 0.5" dir="0 -0.780869 -0.624695" diffuse="0.8 0.8 0.8" />
     <body name="palm">
-      <geom name="palm" size="0.03 0.0855 0.009" pos="-0.045 0.0705 0" type="box" contype="0" conaffinity="0" material="bone" />
+      <geom name="palm" size="0.03 0.0855 0.009" pos="-0.045 -0.0705 0" type="box" contype="0" conaffinity="0" material="bone" />
       <body name="index_base">
         <geom name="index_metacarpal" size="0.0088 0.029" pos="-0.041 0 0" quat="0.707107 0 -0.707107 0" type="capsule" contype="0" conaffinity="0" material="bone" />
         <site name="index_FS_origin" size="0.0015" pos="-0.065 0.0 0.00889884816906816" />
@@ -100,7 +100,7 @@
           </body>
         </body>
       </body>
-      <body name="middle_base" pos="0 0.047 0">
+      <body name="middle_base" pos="0 -0.047 0">
         <geom name="middle_metacarpal" size="0.0088 0.029" pos="-0.041 0 0" quat="0.707107 0 -0.707107 0" type="capsule" contype="0" conaffinity="0" material="bone" />
         <site name="middle_FS_origin" size="0.0015" pos="-0.065 0.0 0.00889884816906816" />
         <site name="middle_FS_MCP_in" size="0.001" pos="-0.03797117987716305 0.0 0.00889884816906816" />
@@ -186,7 +186,7 @@
           </body>
         </body>
       </body>
-      <body name="ring_base" pos="0 0.094 0">
+      <body name="ring_base" pos="0 -0.094 0">
         <geom name="ring_metacarpal" size="0.0088 0.029" pos="-0.041 0 0" quat="0.707107 0 -0.707107 0" type="capsule" contype="0" conaffinity="0" material="bone" />
         <site name="ring_FS_origin" size="0.0015" pos="-0.065 0.0 0.00889884816906816" />
         <site name="ring_FS_MCP_in" size="0.001" pos="-0.03797117987716305 0.0 0.00889884816906816" />
@@ -272,7 +272,7 @@
           </body>
         </body>
       </body>
-      <body name="little_base" pos="0 0.141 0">
+      <body name="little_base" pos="0 -0.141 0">
         <geom name="little_metacarpal" size="0.0088 0.029" pos="-0.041 0 0" quat="0.707107 0 -0.707107 0" type="capsule" contype="0" conaffinity="0" material="bone" />
         <site name="little_FS_origin" size="0.0015" pos="-0.065 0.0 0.00889884816906816" />
         <site name="little_FS_MCP_in" size="0.001" pos="-0.03797117987716305 0.0 0.00889884816906816" />

@@ -226,24 +226,26 @@ def test_hand_video_frames_show_the_hand(tmp_path):
     assert np.array_equal(m.tendon_rgba, rgba)  # the model's colours are left as they were
 
 
-REACH_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261224T201746Z"
-"""``python -m experiments.hand_reach``'s results (docs/hand.md)."""
+REACH_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261224T203404Z"
+"""``python -m experiments.hand_reach --task reach``'s results (docs/hand.md)."""
+SHARED_FLEXOR_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261224T201746Z"
+"""``python -m experiments.hand_reach --task all``'s results: the shared-flexor sweep (docs/hand.md)."""
 
 
 def test_reach_key_sits_one_pitch_over_and_bad_offsets_fail():
     m = tasks.reach_model()
     index_y, middle_y = (float(m.body(f"{f}_base").pos[1]) for f in ("index", "middle"))
-    assert m.body("index_key").pos[1] == pytest.approx(index_y - builder.FINGER_SPACING_M, abs=1e-12)
+    assert m.body("index_key").pos[1] == pytest.approx(index_y + builder.FINGER_SPACING_M, abs=1e-12)
     assert m.body("middle_key").pos[1] == pytest.approx(middle_y, abs=1e-12)  # the neighbour's key stays put
     plain = tasks.task_model()
     assert np.allclose(m.body("index_key").pos[[0, 2]], plain.body("index_key").pos[[0, 2]])
     two = dict(fingers=("index", "middle"), piano_keys=True)
-    for offsets, message in (({"index": 0.01}, "overlap"), ({"ring": -0.047}, "has no key"),
+    for offsets, message in (({"index": -0.01}, "overlap"), ({"ring": 0.047}, "has no key"),
                              ({"index": float("nan")}, "finite"), ({"index": "far"}, "finite")):
         with pytest.raises(ModelError, match=message):
             load_hand(**two, key_offsets_m=offsets)
     with pytest.raises(ModelError, match="needs keys"):
-        load_hand(fingers=("index", "middle"), key_offsets_m={"index": -0.047})
+        load_hand(fingers=("index", "middle"), key_offsets_m={"index": 0.047})
 
 
 def test_reach_replayed_from_its_tensions_meets_the_task_and_its_start_does_not():
@@ -257,7 +259,7 @@ def test_reach_replayed_from_its_tensions_meets_the_task_and_its_start_does_not(
         qpos = sim.rollout_c(m, ctrl)[0][:-1]
         a = tasks.assess(m, task, qpos)
         assert a.met and a.held_s >= 0.2 and a.neighbour_max_depth_mm <= 2.0, (suffix, a)
-        assert np.degrees(qpos[:, abd].min()) < -15.0  # the MCP ab/adducts away from the middle finger
+        assert np.degrees(qpos[:, abd].max()) > 15.0  # the MCP abducts radially, away from the middle finger
 
 
 def test_shared_flexor_bound_never_rules_out_a_still_neighbour_at_5_deg():
@@ -270,7 +272,7 @@ def test_shared_flexor_bound_never_rules_out_a_still_neighbour_at_5_deg():
     # a stiff split's press (the sweep's committed tensions) is flat: its FP excursion inside the window
     m = tasks.task_model(surgery=[{"op": "shared_flexor", "fingers": ["index", "middle"],
                                    "split_stiffness_n_m": 100000.0}])
-    qpos = sim.rollout_c(m, np.load(REACH_RESULTS.with_name(REACH_RESULTS.name + "_sf100000.npz"))["ctrl_n"])[0][:-1]
+    qpos = sim.rollout_c(m, np.load(SHARED_FLEXOR_RESULTS.with_name(SHARED_FLEXOR_RESULTS.name + "_sf100000.npz"))["ctrl_n"])[0][:-1]
     assert tasks.assess(m, tasks.PressTask(neighbour_still_deg=5.0), qpos).met
     ip = [m.joint(f"index_{j}").qposadr[0] for j in ("MCP", "PIP", "DIP")]
     assert (qpos[:, ip] @ np.array([0.022, 0.021, 0.012])).max() <= caps[2]

@@ -67,8 +67,9 @@ class HandLayout:
 
 
 def finger_y_m(layout: HandLayout, i: int) -> float:
-    """Sideways position (m) of finger ``i``'s MCP: the index at y = 0, the others at +y."""
-    return i * layout.spacing_m
+    """Sideways position (m) of finger ``i``'s MCP: the index at y = 0, the others at -y (a right
+    hand, palm down, fingers along +x: the thumb's side, radial, is +y for every finger)."""
+    return -i * layout.spacing_m
 
 
 def build_hand_spec(layout: HandLayout = HandLayout()) -> mujoco.MjSpec:
@@ -76,14 +77,15 @@ def build_hand_spec(layout: HandLayout = HandLayout()) -> mujoco.MjSpec:
     adds those)."""
     spec = G.new_spec("mjx_hand", timestep_s=0.001)
     world = spec.worldbody
-    width = finger_y_m(layout, len(layout.fingers) - 1)
-    world.add_light(name="key_light", pos=[0.1, -0.6, 0.5], dir=[0, 1, -0.8], diffuse=[0.8, 0.8, 0.8])
-    world.add_camera(name="side", pos=[0.07, -0.62, -0.04], xyaxes=[1, 0, 0, 0, 0, 1], fovy=45.0)
-    world.add_camera(name="oblique", pos=[0.45, -0.35 + width / 2, 0.25], xyaxes=[0.6, 0.8, 0, -0.35, 0.26, 0.9],
+    last_y = finger_y_m(layout, len(layout.fingers) - 1)  # the last finger's y (<= 0)
+    # light and cameras on the index's (radial, +y) side, looking across the hand
+    world.add_light(name="key_light", pos=[0.1, 0.6, 0.5], dir=[0, -1, -0.8], diffuse=[0.8, 0.8, 0.8])
+    world.add_camera(name="side", pos=[0.07, 0.62, -0.04], xyaxes=[-1, 0, 0, 0, 0, 1], fovy=45.0)
+    world.add_camera(name="oblique", pos=[0.45, 0.35 + last_y / 2, 0.25], xyaxes=[-0.6, 0.8, 0, -0.35, -0.26, 0.9],
                      fovy=45.0)
     palm = world.add_body(name="palm")
-    palm.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[-0.045, width / 2, 0],
-                  size=[0.03, width / 2 + 0.015, 0.009], material="bone", contype=0, conaffinity=0)
+    palm.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[-0.045, last_y / 2, 0],
+                  size=[0.03, abs(last_y) / 2 + 0.015, 0.009], material="bone", contype=0, conaffinity=0)
     for i, name in enumerate(layout.fingers):
         base = palm.add_body(name=f"{name}_base", pos=[0.0, finger_y_m(layout, i), 0.0])
         base.add_geom(name=f"{name}_metacarpal", type=mujoco.mjtGeom.mjGEOM_CAPSULE,

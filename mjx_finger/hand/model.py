@@ -40,8 +40,8 @@ def hand_fingers(spec_or_model) -> tuple[str, ...]:
 
 def key_y_m(spec: mujoco.MjSpec, fingers: Sequence[str], offsets_m: Mapping[str, float] | None = None) -> dict[str, float]:
     """``{finger: y}`` of the keys under ``fingers`` (m, the hand's sideways axis): each finger's
-    MCP position plus its offset in ``offsets_m`` (m along y; the fingers sit at +y of the index,
-    so the index's key one key pitch away from the middle finger is ``{"index": -0.047}``).
+    MCP position plus its offset in ``offsets_m`` (m along y; the fingers sit at -y of the index,
+    so the index's key one key pitch away from the middle finger, radially, is ``{"index": 0.047}``).
 
     Raises :class:`ModelError` for an offset of a finger without a key, a non-finite offset, or
     two keys overlapping (centres closer than a key's width)."""
@@ -138,7 +138,7 @@ def load_hand(path: str | pathlib.Path | None = None, **options) -> mujoco.MjMod
       split_io: the interosseous as radial and ulnar slips (default) or one IO.
       piano_keys: True (a key under every finger) or finger names; ``key_stroke_m`` its travel.
       key_offsets_m: ``{finger: offset}`` moves that finger's key sideways (m along y, the
-        hand's sideways axis; the other fingers sit at +y of the index): ``{"index": -0.047}``
+        hand's sideways axis; the other fingers sit at -y of the index): ``{"index": 0.047}``
         is the key one pitch away from the middle finger (:func:`key_y_m`).
       juncturae_n_m: the juncturae's stiffness between neighbouring EDs (N/m; 0: none).
       surgery: hand ops (:mod:`mjx_finger.hand.couplings`), after the juncturae.

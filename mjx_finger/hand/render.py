@@ -22,7 +22,7 @@ def hand_frames(m: mujoco.MjModel, qpos: np.ndarray, ctrl_n: np.ndarray, *, fps:
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:] = [0.08, 0.5 * float(m.body(m.nbody - 1).pos[1]) if keys else 0.07, -0.06]
-    cam.distance, cam.azimuth, cam.elevation = 0.6, 130.0, -28.0
+    cam.distance, cam.azimuth, cam.elevation = 0.6, -130.0, -28.0  # from the radial (+y) side
     upper = np.maximum(m.actuator_ctrlrange[:, 1], 1e-9)
     rgba = m.tendon_rgba.copy()
     with finger_render.patched_gl_context():

@@ -91,10 +91,11 @@ def task_model(juncturae_n_m: float = 0.0, *, timestep_s: float = 0.002, surgery
                      surgery=surgery, key_offsets_m=key_offsets_m)
 
 
-REACH_OFFSETS_M = {"index": -0.047}
-"""The sideways reach: the index's key one key pitch (the MCP spacing) away from the middle finger."""
-REACH_SLIP = "index_IOu"
-"""The index's slip on its side away from the middle finger (-y in ``models/hand.xml``)."""
+REACH_OFFSETS_M = {"index": 0.047}
+"""The sideways reach: the index's key one key pitch (the MCP spacing) away from the middle finger,
+on its radial side."""
+REACH_SLIP = "index_IOr"
+"""The index's radial slip, on its side away from the middle finger (+y in ``models/hand.xml``)."""
 
 
 def reach_model(**options) -> mujoco.MjModel:
