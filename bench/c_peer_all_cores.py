@@ -6,7 +6,7 @@ one per core.  Each of ``--processes`` workers builds its own peer, computes one
 gradient (the controller's small JAX programs compile), waits for the others, then times
 ``--calls`` gradients; the throughput is the sum of the workers' calls per second.  Optionally
 the batched MJX gradient on this host's accelerator in the same results file
-(``--mjx-sizes``; the reverse-mode, rematerialised rule of ``bench.forward_rollout --grad``).
+(``--mjx-sizes``; the trainer's gradient rule, ``jacobian``, as ``bench.forward_rollout --grad --grad-variant jacobian``).
 
     python -m bench.c_peer_all_cores [--processes N] [--calls 5] [--fixed-tendons]
         [--mjx-sizes 8192,32768] [--out FILE.json]
@@ -60,10 +60,10 @@ def c_peer_throughput(processes: int, calls: int, fixed_tendons: bool) -> dict:
 
 
 def mjx_throughput(sizes, repeats: int, fixed_tendons: bool) -> dict:
-    """The batched MJX gradient (``bench.forward_rollout``'s ``--grad`` section) at ``sizes``."""
+    """The trainer's batched MJX gradient (the ``jacobian`` rule) at ``sizes``."""
     from bench.forward_rollout import section_mjx_grad
 
-    return section_mjx_grad(sizes, repeats, 600.0, variant="remat", fixed_tendons=fixed_tendons)
+    return section_mjx_grad(sizes, repeats, 600.0, variant="jacobian", fixed_tendons=fixed_tendons)
 
 
 def main(argv=None) -> None:

@@ -340,8 +340,11 @@ def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline", jacobian_chunk: int 
         states = jacobian_rollout(mx, warm_grad="nowarm" not in variant)
         qadr, vadr = _finger_adr(m)
 
+        columns_j = actuator_force_columns(m)
+
         def loss_j(p):
-            xs = states(ctrl.forces(p))
+            f = ctrl.forces(p)
+            xs = states(f if columns_j is None else f[:, columns_j])
             return angle_loss_from_state(xs[:, :m.nq], xs[:, m.nq:m.nq + m.nv], target, qadr, vadr)
 
         return loss_j
@@ -349,9 +352,11 @@ def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline", jacobian_chunk: int 
     unroll = int(variant.rsplit("unroll", 1)[1].split("_")[0]) if "unroll" in variant else 1
     run = lean_rollout(mx, remat=remat, unroll=unroll, warm_grad="nowarm" not in variant)
     qadr, vadr = _finger_adr(m)
+    columns = actuator_force_columns(m)  # the four tensions -> the actuators (the ED's split-off T-strings)
 
     def loss(p):
-        q, qd = run(ctrl.forces(p))
+        f = ctrl.forces(p)
+        q, qd = run(f if columns is None else f[:, columns])
         return angle_loss_from_state(q, qd, target, qadr, vadr)
 
     return loss
