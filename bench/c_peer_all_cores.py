@@ -67,7 +67,8 @@ def mjx_throughput(sizes, repeats: int, fixed_tendons: bool) -> dict:
 
 
 def main(argv=None) -> None:
-    from mjx_finger.io_utils import ResultsExistError, new_results_path, provenance, refuse_overwrite, write_json
+    from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
+                                     write_json)
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--processes", type=int, default=os.cpu_count() or 1)
@@ -83,7 +84,7 @@ def main(argv=None) -> None:
         out = refuse_overwrite(args.out or new_results_path(ROOT / "bench" / "results", "c_peer_all_cores"))
     except ResultsExistError as err:
         sys.exit(str(err))
-    res = {"provenance": provenance(" ".join(["python -m bench.c_peer_all_cores", *(argv or sys.argv[1:])])),
+    res = {"provenance": provenance(command_line("bench.c_peer_all_cores", argv)),
            "c_peer": c_peer_throughput(args.processes, args.calls, args.fixed_tendons)}
     print(f"C peer on {args.processes} processes: {res['c_peer']['gradients_per_s']:.2f} gradients/s", flush=True)
     if args.mjx_sizes:

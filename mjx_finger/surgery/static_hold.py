@@ -9,9 +9,9 @@ the key's need and still not hold the key down.  Two figures say how far off it 
 
 * ``frictionless_bound_n``: the same bound with the normal force alone (friction 0), the
   largest over the certificate's pressing grid (:func:`frictionless_bounds`);
-* the **settled hold**: the grid's best postures by either bound (:func:`hold_candidates`), the key just above the hold band, the tensions held
-  constant (the bound's tensions with friction 0 and with the key's own, and every tendon at its
-  maximum except the extensor), simulated for ``duration_s`` in the variant's model
+* the **settled hold**: the grid's best postures by either bound (:func:`hold_candidates`), the
+  key just above the hold band, the tensions held constant (the bound's tensions with friction
+  0 and with the key's own, and every tendon at its maximum except the extensor), simulated for ``duration_s`` in the variant's model
   (:func:`mujoco.rollout.rollout`); the deepest key among those that end still (every finger
   joint slower than ``still_rad_s`` over the last ``window_s``).  Not a proof (other tensions
   and postures exist), but a measured depth the model's finger holds.
@@ -72,45 +72,49 @@ def frictionless_bounds(m: mujoco.MjModel, postures) -> list[bound.KeyBound]:
     return sorted(bounds, key=lambda b: -b.force_n)
 
 
-def hold_candidates(ranked, frictionless, count: int) -> np.ndarray:
-    """``[<= 2 count, 3]`` the ``count`` best postures by each bound (``ranked``: the certificate's,
-    with friction; ``frictionless``: :func:`frictionless_bounds`), without repeats."""
+def hold_candidates(ranked, frictionless, count: int) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """``[(q [3], [tensions [nu], ...]), ...]``: the ``count`` best postures by each bound
+    (``ranked``: the certificate's, with the key's friction; ``frictionless``:
+    :func:`frictionless_bounds` of the same postures), without repeats, each with the tensions of
+    its two bounds where feasible (friction 0 first): the bounds already solved, not solved again."""
+    def key(b):
+        return tuple(np.round(b.q_rad, 6))
+
+    with_friction = {key(b): b for b in ranked}
+    without = {key(b): b for b in frictionless}
     seen, out = set(), []
     for b in list(ranked[:count]) + list(frictionless[:count]):
-        k = tuple(np.round(b.q_rad, 6))
-        if k not in seen:
-            seen.add(k)
-            out.append(b.q_rad)
-    return np.array(out).reshape(-1, 3)
-
-
-def tension_patterns(m: mujoco.MjModel, q_rad) -> list[np.ndarray]:
-    """The constant tensions tried at posture ``q_rad``: the bound's with friction 0 and with the
-    key's friction (where feasible), and every tendon but the extensor at its maximum."""
-    upper = bound.max_ctrl_n(m)
-    out = []
-    for mu in (0.0, None):
-        b = bound.key_force_bound(m, q_rad, friction=mu)
-        if b.feasible:
-            out.append(b.tensions_n)
-    flexors = upper.copy()
-    names = [m.actuator(i).name for i in range(m.nu)]
-    if "ED" in names:
-        flexors[names.index("ED")] = 0.0
-    out.append(flexors)
+        k = key(b)
+        if k in seen:
+            continue
+        seen.add(k)
+        pair = [without.get(k), with_friction.get(k)]
+        out.append((b.q_rad, [c.tensions_n for c in pair if c is not None and c.feasible]))
     return out
 
 
-def settled_hold(m: mujoco.MjModel, postures, config: StaticHoldConfig = StaticHoldConfig()) -> StaticHold:
-    """The deepest key the finger holds still from ``postures [N, 3]`` (the module docstring)."""
+def flexors_at_max(m: mujoco.MjModel) -> np.ndarray:
+    """``[nu]`` every tendon but the extensor at its maximum: the third tension pattern tried."""
+    flexors = bound.max_ctrl_n(m).copy()
+    names = [m.actuator(i).name for i in range(m.nu)]
+    if "ED" in names:
+        flexors[names.index("ED")] = 0.0
+    return flexors
+
+
+def settled_hold(m: mujoco.MjModel, candidates, config: StaticHoldConfig = StaticHoldConfig()) -> StaticHold:
+    """The deepest key the finger holds still from ``candidates`` (:func:`hold_candidates`: each
+    posture with its bounds' tensions; every flexor at its maximum is tried too; the module
+    docstring)."""
     qa, dofs = bound.finger_qpos(m), bound.finger_dofs(m)
     key = m.joint("key")
     kadr, stroke = m.jnt_qposadr[key.id], float(-m.jnt_range[key.id][0])
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     size = mujoco.mj_stateSize(m, spec)
     d = mujoco.MjData(m)
-    starts, ctrls, labels = [], [], []
-    for q in np.asarray(postures, dtype=float).reshape(-1, 3):
+    flexors = flexors_at_max(m)
+    starts, ctrls = [], []
+    for q, patterns in candidates:
         d.qpos[:] = m.qpos0
         d.qpos[qa] = q
         d.qpos[kadr] = -config.start_fraction * stroke
@@ -119,7 +123,7 @@ def settled_hold(m: mujoco.MjModel, postures, config: StaticHoldConfig = StaticH
         mujoco.mj_forward(m, d)
         s = np.zeros(size)
         mujoco.mj_getState(m, d, s, spec)
-        for t in tension_patterns(m, q):
+        for t in [*patterns, flexors]:
             starts.append(s)
             ctrls.append(t)
     steps = max(1, int(round(config.duration_s / m.opt.timestep)))
