@@ -136,10 +136,10 @@ def test_a_variant_that_cannot_be_evaluated_is_reported_beside_the_others(tmp_pa
 
     real = press_study.variant_spec
 
-    def broken(surgery):
+    def broken(surgery, key_contact="firm"):
         if surgery and surgery[0].get("tendon") == "IO":
             raise RuntimeError("this variant's model does not compile")
-        return real(surgery)
+        return real(surgery, key_contact)
 
     monkeypatch.setattr(press_study, "variant_spec", broken)
     study = {"name": "two", "variants": [
@@ -242,3 +242,80 @@ def test_the_search_is_bounded_by_simulated_steps_and_repeats_itself():
         assert r.pressed is None and r.stopped_by == "steps" and r.steps >= 6000
     assert runs[0].attempts == runs[1].attempts and runs[0].steps == runs[1].steps
     assert runs[0].best.depth_max_m == runs[1].best.depth_max_m
+
+
+def test_firm_contact_sets_the_solver_options_and_rejects_bad_values():
+    from mjx_finger.model.finger import ModelError, firm_contact, load_spec
+    from mjx_finger.surgery.decide import variant_spec
+
+    m = variant_spec([], "firm").compile()
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and m.opt.impratio == pytest.approx(10.0)
+    assert m.opt.noslip_iterations == 10 and m.opt.iterations >= 50
+    soft = variant_spec([], "soft").compile()
+    assert soft.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and soft.opt.noslip_iterations == 0
+    for kwargs, match in (({"impratio": 0.5}, "impratio"), ({"iterations": 0}, "iterations"),
+                          ({"noslip_iterations": -1}, "noslip_iterations")):
+        with pytest.raises(ModelError, match=match):
+            firm_contact(load_spec(piano_key=True), **kwargs)
+    with pytest.raises(ModelError, match="key contact must be one of"):
+        variant_spec([], "sticky")
+
+
+def test_firm_contact_holds_a_weak_finger_deeper_than_soft_contact():
+    """Every tendon at half its maximum: under soft contact the pad creeps off the key under the
+    bound's tensions; under firm contact the same postures and tensions hold it deeper."""
+    from mjx_finger.surgery import static_hold
+    from mjx_finger.surgery.decide import variant_spec
+
+    weak = [{"op": "weaken", "tendon": "all", "scale": 0.5}]
+    holds = {}
+    for contact in ("soft", "firm"):
+        m = variant_spec(weak, contact).compile()
+        cert = certificate.certify(m, config=COARSE)
+        frictionless = static_hold.frictionless_bounds(m, np.array([b.q_rad for b in cert.ranked]))
+        holds[contact] = static_hold.settled_hold(m, static_hold.hold_candidates(cert.ranked, frictionless, 20))
+    assert holds["firm"].fraction > holds["soft"].fraction + 0.01
+
+
+def test_resume_decides_again_when_the_key_contact_differs(study_out, monkeypatch):
+    out, first = study_out
+    from mjx_finger.surgery import decide as press_study
+
+    calls = []
+
+    def record(variant, folder, config, *a, **k):
+        calls.append(variant["name"])
+        raise RuntimeError("decided again")
+
+    monkeypatch.setattr(press_study, "decide_variant", record)
+    study = {"name": "one", "variants": [{"name": "intact", "slug": "intact", "surgery": []}]}
+    import shutil
+    copy = out.parent / (out.name + "_contact")
+    shutil.copytree(out, copy, dirs_exist_ok=True)
+    again = run_press_study(study, copy, PressStudyConfig(video=False, resume=True, jobs=1, key_contact="soft"))
+    assert calls == ["intact"] and again["variants"][0]["verdict"] == "undecided"
+
+
+def test_a_caught_hold_is_a_schedule_from_rest_that_replays():
+    """The catch stage: the seed's tensions up to its deepest key, then a settled hold's held
+    constant, ramped to zero, zero; the schedule accepted is returned as its own replay."""
+    from mjx_finger.surgery import catch
+    from mjx_finger.surgery import tension_plan as trajectory
+
+    m = load_model(piano_key=True)
+    qpos0, qvel0 = rest_state(m, rest_posture_rad())
+    seed = trajectory.open_loop(m, qpos0, qvel0, np.tile([6.0, 6.0, 6.0, 1.0], (300, 1)))
+    k = int(np.argmax(seed.key_depth_m))
+    patterns = np.array([[0.0, 0.0, 0.0, 0.0], [12.0, 12.0, 12.0, 0.0]])
+    config = catch.CatchConfig(seeds=1, lead_steps=(0,), hold_s=0.1, release_s=0.05, rest_s=0.05)
+    ctrl = catch.caught_schedules(seed.ctrl_n[:k + 1], patterns, m.opt.timestep, config)
+    n_hold = int(round(0.1 / m.opt.timestep))
+    assert ctrl.shape[:2] == (2, k + 1 + n_hold + 2 * int(round(0.05 / m.opt.timestep)))
+    np.testing.assert_array_equal(ctrl[1, :k + 1], seed.ctrl_n[:k + 1])
+    assert np.all(ctrl[1, k + 1:k + 1 + n_hold] == patterns[1]) and not ctrl[:, -1].any()
+
+    rec = catch.catch_press(m, qpos0, qvel0, [seed], patterns, config,
+                            lambda depth: depth.max() > seed.key_depth_m.max() + 1e-4)
+    assert rec is not None and np.array_equal(rec.ctrl_n, ctrl[1])
+    np.testing.assert_array_equal(rec.key_depth_m, trajectory.open_loop(m, qpos0, qvel0, ctrl[1]).key_depth_m)
+    assert catch.catch_press(m, qpos0, qvel0, [seed], patterns, config, lambda depth: False) is None

@@ -116,6 +116,45 @@ def add_piano_key(spec: mujoco.MjSpec, *, stroke_m: float = KEY_STROKE_M, mass_k
     pad.solref = list(KEY_CONTACT_SOLREF)
 
 
+FIRM_CONTACT_IMPRATIO = 10.0
+"""The ratio of frictional to normal constraint impedance of a firm contact (:func:`firm_contact`)."""
+FIRM_CONTACT_ITERATIONS = 50
+"""The constraint solver's iterations (and line-search iterations) with a firm contact: the
+elliptic cone's Newton solve does not converge in the finger model's 4, and an unconverged
+solve can blow up (a weak finger's press reached a key 150 mm down).  The solver stops at its
+tolerance, so most steps take a few."""
+FIRM_CONTACT_NOSLIP_ITERATIONS = 10
+"""Iterations of MuJoCo's no-slip pass with a firm contact: after the main solve it takes out the
+friction constraints' residual slip (the soft model's creep), within the friction cone."""
+
+
+def firm_contact(spec: mujoco.MjSpec, *, impratio: float = FIRM_CONTACT_IMPRATIO,
+                 iterations: int = FIRM_CONTACT_ITERATIONS,
+                 noslip_iterations: int = FIRM_CONTACT_NOSLIP_ITERATIONS) -> None:
+    """Make the contacts' friction hold still: MuJoCo's elliptic friction cone with frictional
+    impedance ``impratio`` times the normal one and ``noslip_iterations`` of its no-slip pass (the
+    settings MuJoCo's documentation gives for contacts that must not slip, as in grasping).
+
+    With the default pyramidal cone and ratio 1, MuJoCo's soft friction lets a pad under a steady
+    sideways load creep, so a posture that holds the key only with the help of friction slowly
+    slides off it.  A real fingertip on a key holds by static friction up to its coefficient,
+    which is what the static bound (:mod:`mjx_finger.surgery.certificate`) assumes.  The options
+    are global (``<option cone="elliptic" impratio=... iterations=... noslip_iterations=...>``);
+    the joint limits and the key's stops are not friction constraints and do not change.  C
+    MuJoCo only: MJX has no no-slip pass.
+    """
+    if not (impratio >= 1 and math.isfinite(impratio)):
+        raise ModelError(f"firm contact impratio must be a finite number >= 1, got {impratio}")
+    for name, value, least in (("iterations", iterations, 1), ("noslip_iterations", noslip_iterations, 0)):
+        if not (isinstance(value, int) and value >= least):
+            raise ModelError(f"firm contact {name} must be an integer >= {least}, got {value!r}")
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = float(impratio)
+    spec.option.iterations = max(int(spec.option.iterations), iterations)
+    spec.option.ls_iterations = max(int(spec.option.ls_iterations), iterations)
+    spec.option.noslip_iterations = int(noslip_iterations)
+
+
 def _set_damping(spec: mujoco.MjSpec, joint: str, damping_nms: float) -> None:
     old = spec.joint(joint).damping
     spec.joint(joint).damping = [damping_nms, *old[1:]]

@@ -51,6 +51,11 @@ class PressStudyConfig:
     """For an undecided variant: how deep its model holds the key still (:mod:`static_hold`);
     None: not measured."""
     hold_fraction: float = search.HOLD_FRACTION
+    key_contact: str = "firm"
+    """How the pad's friction on the key is simulated: ``"firm"`` (MuJoCo's elliptic cone, friction
+    impedance x10: the pad holds by static friction, as the bound assumes;
+    :func:`mjx_finger.model.finger.firm_contact`) or ``"soft"`` (the finger model's own pyramidal
+    cone, under which a pad pushed sideways creeps)."""
     video: bool = True
     resume: bool = False
     jobs: int | None = None
@@ -66,10 +71,20 @@ def rest_posture_rad() -> np.ndarray:
     return np.asarray(piano.keystroke_target(0.002, m=load_model(piano_key=True)).q_rad[0])
 
 
-def variant_spec(surgery):
-    from mjx_finger.model.finger import load_spec
+KEY_CONTACTS = ("firm", "soft")
 
-    return load_spec(piano_key=True, surgery=list(surgery))
+
+def variant_spec(surgery, key_contact: str = "firm"):
+    """The variant's ``MjSpec``: the finger with the piano key, ``surgery`` applied, the key's
+    contact ``key_contact`` (:attr:`PressStudyConfig.key_contact`)."""
+    from mjx_finger.model.finger import ModelError, firm_contact, load_spec
+
+    if key_contact not in KEY_CONTACTS:
+        raise ModelError(f"key contact must be one of {', '.join(KEY_CONTACTS)}, got {key_contact!r}")
+    spec = load_spec(piano_key=True, surgery=list(surgery))
+    if key_contact == "firm":
+        firm_contact(spec)
+    return spec
 
 
 def decide_variant(variant: dict, folder: pathlib.Path, config: PressStudyConfig, q_rest_rad,
@@ -78,8 +93,9 @@ def decide_variant(variant: dict, folder: pathlib.Path, config: PressStudyConfig
     t0 = time.perf_counter()
     say = progress_fn or (lambda s: None)
     folder.mkdir(parents=True, exist_ok=True)
-    row = {"name": variant["name"], "folder": folder.name, "surgery": variant["surgery"], "note": variant.get("note")}
-    xml, m = evidence.model_from_spec(variant_spec(variant["surgery"]))
+    row = {"name": variant["name"], "folder": folder.name, "surgery": variant["surgery"], "note": variant.get("note"),
+           "key_contact": config.key_contact}
+    xml, m = evidence.model_from_spec(variant_spec(variant["surgery"], config.key_contact))
     need = certificate.need_n(m, config.hold_fraction)
     cert = certificate.certify(m, config.hold_fraction, config.certificate_config)
     row.update({"need_n": round(need, 6), "bound_n": round(cert.bound_n, 6), "bound_spacing_deg": round(cert.spacing_deg, 3),
@@ -245,7 +261,8 @@ def run_press_study(study: dict, out, config: PressStudyConfig = PressStudyConfi
                 old = json.loads((folder / VERDICT_FILE).read_text())
             except json.JSONDecodeError:
                 old = None
-            if old is not None and old.get("surgery") == v["surgery"]:
+            if (old is not None and old.get("surgery") == v["surgery"]
+                    and old.get("key_contact", "soft") == config.key_contact):
                 rows[i] = old
                 if progress_fn:
                     progress_fn(f"{v['name']}: reused ({old['verdict']})")
@@ -272,7 +289,7 @@ def run_press_study(study: dict, out, config: PressStudyConfig = PressStudyConfi
     result = {"name": study.get("name"), "description": study.get("description"), "study_file": study.get("file"),
               "variants": rows, "wall_s": round(time.perf_counter() - t0, 1), "command": command,
               "jobs": jobs, "provenance": provenance(command),
-              "search": dataclasses.asdict(config.search_config),
+              "key_contact": config.key_contact, "search": dataclasses.asdict(config.search_config),
               "certificate": dataclasses.asdict(config.certificate_config)}
     write_json(out / "verdicts.json", rows)
     write_json(out / "study.json", result)

@@ -12,12 +12,17 @@ and the muscles are the search's to choose:
    straight, posture or key-force control on the key, gains); each a C-MuJoCo rollout of
    :func:`controller.simulate_press` (about 0.5-3 s of CPU), stopped at the first press.  The
    first ``first_approaches`` settings at every posture come first.
-3. **Tensions**: if none pressed, the tensions themselves optimised (:mod:`trajectory`: bounded
+3. **Caught holds**: if none pressed, the deepest attempts up to their deepest key, then the
+   tensions of a hold the model's finger keeps still there (:mod:`catch`, :mod:`static_hold`),
+   then a release: a posture that holds the key only with the help of friction is held where the
+   finger comes to rest on its way down.
+4. **Tensions**: if none pressed, the tensions themselves optimised (:mod:`trajectory`: bounded
    least squares over a few knots per tendon), from the deepest attempts at different postures
    (``tension_seeds`` of them): where a weak finger's controller saturates on the way, another
    schedule of the same tendons may still get to the bottom.
-4. The other settings of :data:`CONFIGS` at every posture.
-5. **Refine**: if still none pressed, a random local search around the best controller attempt
+5. The other settings of :data:`CONFIGS` at every posture, then the caught holds again from
+   all the attempts.
+6. **Refine**: if still none pressed, a random local search around the best controller attempt
    (posture, key force, gains, how far the reference leans past the key), scored by the longest
    hold, then the deepest key.
 
@@ -35,7 +40,7 @@ import mujoco
 import numpy as np
 
 from mjx_finger.control import inverse
-from mjx_finger.surgery import bound
+from mjx_finger.surgery import bound, catch
 from mjx_finger.surgery import tension_plan as trajectory
 from mjx_finger.surgery.posture_controller import (PressPlan, PressRecord, PressTiming, longest_hold_s, simulate_press)
 
@@ -84,6 +89,8 @@ class SearchConfig:
     first_approaches: int = 2
     """The approaches of :data:`CONFIGS` tried at every posture before the tensions are optimised
     (the rest come after)."""
+    catch_config: catch.CatchConfig | None = catch.CatchConfig()
+    """The settled holds' stage (:mod:`catch`); None: skipped."""
     tension_seeds: int = 3
     """How many of the deepest attempts (at different postures) the tension optimisation starts from."""
     trajectory_config: trajectory.TrajectoryConfig = trajectory.TrajectoryConfig()
@@ -113,8 +120,8 @@ class Attempt:
     released: bool
     key_force_target_n: float
     stage: str
-    """``"posture"`` (the first pass over postures and approaches), ``"tensions"`` (the tensions
-    optimised) or ``"refine"``."""
+    """``"posture"`` (the first pass over postures and approaches), ``"caught"`` (an attempt
+    caught in a settled hold, :mod:`catch`), ``"tensions"`` (the tensions optimised) or ``"refine"``."""
 
     @property
     def hold_posture_rad(self) -> np.ndarray:
@@ -228,8 +235,12 @@ def best_postures(m: mujoco.MjModel, need_n: float, count: int, min_separation_d
 
 def held_and_released(m: mujoco.MjModel, rec: PressRecord) -> tuple[float, bool]:
     """``(held_s, released)`` of a record, as :func:`is_press` takes them."""
-    held = longest_hold_s(rec.key_depth_m, rec.stroke_m, m.opt.timestep, HOLD_FRACTION)
-    released = bool(len(rec.key_depth_m)) and rec.key_depth_m[-1] <= RELEASED_FRACTION * rec.stroke_m
+    return _held_released(m, rec.key_depth_m, rec.stroke_m)
+
+
+def _held_released(m: mujoco.MjModel, depth_m, stroke_m: float) -> tuple[float, bool]:
+    held = longest_hold_s(depth_m, stroke_m, m.opt.timestep, HOLD_FRACTION)
+    released = bool(len(depth_m)) and depth_m[-1] <= RELEASED_FRACTION * stroke_m
     return held, released
 
 
@@ -290,7 +301,7 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
     def consider(a: Attempt) -> bool:
         nonlocal best, n
         n += 1
-        if a.stage != "tensions":  # the tension stage counts its own rollouts
+        if a.stage not in ("tensions", "caught"):  # these stages count their own rollouts
             budget.spend(len(a.record.key_depth_m))
         if a.stage == "posture":
             attempts.append(a)
@@ -330,6 +341,29 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
     pressed = posture_pass(CONFIGS[:config.first_approaches])
     if pressed is not None or out_of_time() or found is None:
         return done(pressed)
+    caught_patterns: list = []
+
+    def caught() -> Attempt | None:
+        """The catch stage over the posture attempts so far (the patterns measured once)."""
+        if config.catch_config is None or out_of_time():
+            return None
+        if not caught_patterns:
+            patterns, steps = catch.hold_patterns(m, ranked or candidates, config.catch_config)
+            budget.spend(steps)
+            caught_patterns.append(patterns)
+        seeds = sorted(attempts, key=lambda a: -a.depth_max_m)
+        stroke = seeds[0].record.stroke_m
+        rec = catch.catch_press(m, qpos0, qvel0, [s.record for s in seeds], caught_patterns[0], config.catch_config,
+                                lambda depth: is_press(*_held_released(m, depth, stroke), config.hold_margin_s),
+                                budget)
+        if rec is None:
+            return None
+        a = _judge(m, seeds[0].plan, rec, need_n, "caught")
+        return a if consider(a) else None
+
+    pressed = caught()
+    if pressed is not None or out_of_time():
+        return done(pressed)
     for seed in _tension_seeds(attempts, config.tension_seeds):
         if out_of_time():
             return done(None)
@@ -340,6 +374,8 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
         if consider(a):
             return done(a)
     pressed = posture_pass(CONFIGS[config.first_approaches:])
+    if pressed is None and not out_of_time():
+        pressed = caught()
     if pressed is not None or out_of_time():
         return done(pressed)
     rng = np.random.default_rng(config.seed)

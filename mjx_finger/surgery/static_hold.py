@@ -102,10 +102,10 @@ def flexors_at_max(m: mujoco.MjModel) -> np.ndarray:
     return flexors
 
 
-def settled_hold(m: mujoco.MjModel, candidates, config: StaticHoldConfig = StaticHoldConfig()) -> StaticHold:
-    """The deepest key the finger holds still from ``candidates`` (:func:`hold_candidates`: each
-    posture with its bounds' tensions; every flexor at its maximum is tried too; the module
-    docstring)."""
+def settled_holds(m: mujoco.MjModel, candidates, config: StaticHoldConfig = StaticHoldConfig()) -> list[StaticHold]:
+    """Every rollout from ``candidates`` (:func:`hold_candidates`: each posture with its bounds'
+    tensions; every flexor at its maximum is tried too; the module docstring) that ends still on
+    the key, deepest first, one per rollout."""
     qa, dofs = bound.finger_qpos(m), bound.finger_dofs(m)
     key = m.joint("key")
     kadr, stroke = m.jnt_qposadr[key.id], float(-m.jnt_range[key.id][0])
@@ -128,7 +128,7 @@ def settled_hold(m: mujoco.MjModel, candidates, config: StaticHoldConfig = Stati
             ctrls.append(t)
     steps = max(1, int(round(config.duration_s / m.opt.timestep)))
     tail = max(1, int(round(config.window_s / m.opt.timestep)))
-    best = StaticHold(0.0, 0.0, None, None, len(starts))
+    held: list[StaticHold] = []
     datas = [mujoco.MjData(m)]
     for i in range(0, len(starts), config.chunk):
         s0 = np.array(starts[i:i + config.chunk])
@@ -138,9 +138,14 @@ def settled_hold(m: mujoco.MjModel, candidates, config: StaticHoldConfig = Stati
         qvel = states[:, -tail:, 1 + m.nq:1 + m.nq + m.nv]
         depth = (-qpos[:, :, kadr]).min(axis=1)
         still = np.abs(qvel[:, :, dofs]).max(axis=(1, 2)) < config.still_rad_s
-        depth = np.where(still, depth, -np.inf)
-        j = int(np.argmax(depth))
-        if np.isfinite(depth[j]) and depth[j] > best.depth_m:
-            best = StaticHold(float(depth[j]), float(depth[j] / stroke), qpos[j, -1, qa].tolist(),
-                              np.asarray(ctrls[i + j]).tolist(), len(starts))
-    return best
+        for j in np.flatnonzero(still & (depth > 0)):
+            held.append(StaticHold(float(depth[j]), float(depth[j] / stroke), qpos[j, -1, qa].tolist(),
+                                   np.asarray(ctrls[i + j]).tolist(), len(starts)))
+    return sorted(held, key=lambda h: -h.depth_m)
+
+
+def settled_hold(m: mujoco.MjModel, candidates, config: StaticHoldConfig = StaticHoldConfig()) -> StaticHold:
+    """The deepest key the finger holds still from ``candidates`` (:func:`settled_holds`), or a
+    depth of 0 where none ends still on the key."""
+    holds = settled_holds(m, candidates, config)
+    return holds[0] if holds else StaticHold(0.0, 0.0, None, None, sum(len(p) + 1 for _, p in candidates))

@@ -327,6 +327,10 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
     ap.add_argument("--step-budget", type=int, default=None,
                     help="press mode: most simulated mj_step calls of search per variant, the same on any machine "
                          "(default: mjx_finger.surgery.search.SearchConfig's)")
+    ap.add_argument("--key-contact", choices=["firm", "soft"], default="firm",
+                    help="press mode: the pad's friction on the key: firm (default; MuJoCo's elliptic cone with "
+                         "friction impedance x10, so a still pad holds by static friction as the bound assumes) or "
+                         "soft (the finger model's pyramidal cone, under which a pad pushed sideways creeps)")
     ap.add_argument("--time-budget", type=float, default=None,
                     help="press mode: most seconds of search per variant, a cap for a slow machine (default: "
                          "mjx_finger.surgery.search.SearchConfig's)")
@@ -454,7 +458,8 @@ def _main_press(args, study: dict) -> int:
     except (StudyError, ModelError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    config = PressStudyConfig(search_config=search_config, video=args.press_video, resume=args.resume)
+    config = PressStudyConfig(search_config=search_config, video=args.press_video, resume=args.resume,
+                              key_contact=args.key_contact)
     say = None if args.quiet else (lambda s: print(s, flush=True))
     result = run_press_study(study, args.out, config, progress_fn=say,
                              command=" ".join(["python -m train.study", *(sys.argv[1:] if args.argv is None else args.argv)]))
