@@ -15,6 +15,7 @@ import dataclasses
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from mjx_finger.surgery import static_hold
 from mjx_finger.surgery import tension_plan as trajectory
@@ -39,7 +40,7 @@ class CatchConfig:
     """The schedules are ranked by their longest hold at this fraction of the stroke."""
     patterns: int = 128
     """At most this many distinct tension patterns of settled holds, deepest hold first."""
-    candidates: int = 400
+    candidates: int = 200
     """The best postures by each bound the settled holds start from (:func:`static_hold.hold_candidates`)."""
     static_hold_config: static_hold.StaticHoldConfig = static_hold.StaticHoldConfig()
 
@@ -75,16 +76,35 @@ def caught_schedules(prefix_n: np.ndarray, patterns: np.ndarray, dt_s: float, co
     return np.concatenate([head, hold, ramp, rest], axis=1)
 
 
+def state_after(m: mujoco.MjModel, qpos0, qvel0, ctrl_n: np.ndarray) -> np.ndarray:
+    """The full physics state (``mjSTATE_FULLPHYSICS``) after replaying ``ctrl_n [K, nu]`` from
+    ``(qpos0, qvel0)`` as :func:`tension_plan.open_loop` does."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos0
+    d.qvel[:] = qvel0
+    mujoco.mj_forward(m, d)
+    for u in ctrl_n:
+        d.ctrl[:] = u
+        mujoco.mj_step(m, d)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    return state
+
+
 def catch_press(m: mujoco.MjModel, qpos0, qvel0, seeds: list[PressRecord], patterns: np.ndarray,
                 config: CatchConfig, is_press, budget=None) -> PressRecord | None:
     """The record of the first caught schedule whose key depths ``is_press(depth_m [T]) -> bool``
     accepts (the longest hold first), replayed from ``(qpos0, qvel0)``; None if none.
-    ``seeds``: the attempts' records, deepest first; ``budget``: spends every rollout's steps,
-    and the search stops when it is exhausted."""
+    ``seeds``: the attempts' records (each a replay from that state), deepest first; the
+    schedules' tails are simulated together from the seed's state at the switch, and the one
+    accepted is replayed whole and judged again.  ``budget``: spends every simulated step, and
+    the search stops when it is exhausted."""
     if not len(patterns):
         return None
     dt = m.opt.timestep
     datas = [mujoco.MjData(m)]
+    kadr = 1 + m.jnt_qposadr[m.joint("key").id]  # FULLPHYSICS: time, qpos, ...
     for seed in seeds[:config.seeds]:
         deepest = int(np.argmax(seed.key_depth_m))
         for lead in config.lead_steps:
@@ -92,11 +112,18 @@ def catch_press(m: mujoco.MjModel, qpos0, qvel0, seeds: list[PressRecord], patte
                 return None
             k = max(0, deepest - lead)
             ctrl = caught_schedules(seed.ctrl_n[:k + 1], patterns, dt, config)
-            _, depth = trajectory.batched_rollout_fn(m, datas, qpos0, qvel0, ctrl)
+            state = state_after(m, qpos0, qvel0, seed.ctrl_n[:k + 1])
+            states, _ = rollout.rollout(m, datas, np.repeat(state[None], len(patterns), axis=0), ctrl[:, k + 1:])
             if budget is not None:
-                budget.spend(ctrl.shape[0] * ctrl.shape[1])
+                budget.spend(k + 1 + len(patterns) * (ctrl.shape[1] - k - 1))
+            depth = np.concatenate([np.repeat(seed.key_depth_m[None, :k + 1], len(patterns), axis=0),
+                                    -states[:, :, kadr]], axis=1)
             held = np.array([longest_hold_s(dp, seed.stroke_m, dt, config.hold_fraction) for dp in depth])
             for j in np.argsort(-held, kind="stable"):
                 if is_press(depth[j]):
-                    return trajectory.open_loop(m, qpos0, qvel0, ctrl[j])
+                    rec = trajectory.open_loop(m, qpos0, qvel0, ctrl[j])
+                    if budget is not None:
+                        budget.spend(len(rec.key_depth_m))
+                    if is_press(rec.key_depth_m):
+                        return rec
     return None

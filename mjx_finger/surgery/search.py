@@ -342,16 +342,22 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
     if pressed is not None or out_of_time() or found is None:
         return done(pressed)
     caught_patterns: list = []
+    caught_seeds: set = set()
 
     def caught() -> Attempt | None:
-        """The catch stage over the posture attempts so far (the patterns measured once)."""
+        """The catch stage over the deepest posture attempts not caught before (the patterns
+        measured once)."""
         if config.catch_config is None or out_of_time():
             return None
         if not caught_patterns:
             patterns, steps = catch.hold_patterns(m, ranked or candidates, config.catch_config)
             budget.spend(steps)
             caught_patterns.append(patterns)
-        seeds = sorted(attempts, key=lambda a: -a.depth_max_m)
+        seeds = [a for a in sorted(attempts, key=lambda a: -a.depth_max_m) if id(a) not in caught_seeds]
+        seeds = seeds[:config.catch_config.seeds]
+        caught_seeds.update(id(a) for a in seeds)
+        if not seeds:
+            return None
         stroke = seeds[0].record.stroke_m
         rec = catch.catch_press(m, qpos0, qvel0, [s.record for s in seeds], caught_patterns[0], config.catch_config,
                                 lambda depth: is_press(*_held_released(m, depth, stroke), config.hold_margin_s),
