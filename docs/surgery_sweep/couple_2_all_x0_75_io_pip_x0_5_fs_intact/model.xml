@@ -1,7 +1,7 @@
 <mujoco model="mjx_finger">
   <compiler angle="radian"/>
 
-  <option timestep="0.001" gravity="0 0 -9.8" iterations="4" ls_iterations="8"/>
+  <option timestep="0.001" impratio="10" gravity="0 0 -9.8" cone="elliptic" iterations="50" noslip_iterations="10"/>
 
   <visual>
     <global offwidth="1280" offheight="960"/>
