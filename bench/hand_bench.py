@@ -132,6 +132,7 @@ def speed(repeats: int) -> dict:
         print(label, {k: v for k, v in out[label].items() if not isinstance(v, list)}, flush=True)
     out["load_average"] = list(__import__("os").getloadavg())
     out["backend"] = jax.default_backend()
+    out["devices"] = [f"{d.platform}: {d.device_kind}" for d in jax.devices()]
     return out
 
 
