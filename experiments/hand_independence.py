@@ -9,6 +9,10 @@
 
 Writes ``--out`` (a new ``experiments/results/hand_independence-<UTC>.json`` unless given) and, per
 strength that presses, ``<out stem>_<k>.npz`` with its tensions; never over an existing file.
+With ``--evidence DIR`` the sweep also writes the surgery study's files (:mod:`mjx_finger.hand.evidence`):
+``DIR/verdicts.json`` and a folder per strength, each press replayable with plain MuJoCo
+(``python ../shared/tools/check_verdicts.py DIR`` for the presser's key,
+``python -m mjx_finger.hand.evidence DIR`` for the whole task).
 """
 
 from __future__ import annotations
@@ -37,6 +41,20 @@ def _save_ctrl(path: pathlib.Path, ctrl: np.ndarray) -> str:
     return hashlib.sha256(ctrl.tobytes()).hexdigest()
 
 
+def _evidence_row(folder: pathlib.Path, k: float, task, verdict: str, bound, result) -> dict:
+    """The strength's row of the evidence's ``verdicts.json``, its folder written."""
+    from mjx_finger.hand import evidence
+
+    row = {"name": f"juncturae {k:g} N/m", "juncturae_n_m": k, "verdict": verdict,
+           "need_n": round(bound.needed_n(k), 6), "bound_n": bound.ed_max_n,
+           "evidence": (f"the neighbour's ED needs {bound.needed_n(k):.2f} N to keep it still, above its "
+                        f"{bound.ed_max_n:.0f} N" if verdict == "cannot" else None)}
+    sub = folder / f"juncturae_{int(k)}"
+    if verdict == "presses":
+        return evidence.write_press(sub, k, task, result.ctrl_n, row)
+    return evidence.write_unpressed(sub, row)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--stiffness", default="0,1000,2000,4000,6000,8000,16000",
@@ -46,7 +64,13 @@ def main(argv=None) -> int:
     p.add_argument("--still-deg", type=float, default=5.0)
     p.add_argument("--skip-sweep", action="store_true")
     p.add_argument("--out", type=pathlib.Path, default=None)
+    p.add_argument("--evidence", type=pathlib.Path, default=None,
+                   help="a new folder for the sweep's verdicts.json and per-strength replay files")
     args = p.parse_args(argv)
+    if args.evidence is not None and args.evidence.exists():
+        sys.exit(f"error: {args.evidence} exists; name a new folder for the evidence")
+    if args.evidence is not None:
+        args.evidence.mkdir(parents=True)
     try:
         out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "hand_independence"))
     except ResultsExistError as err:
@@ -66,7 +90,7 @@ def main(argv=None) -> int:
         record["bound"] = {**{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(bound).items()},
                            "critical_stiffness_n_m": bound.critical_stiffness_n_m}
         task = tasks.PressTask(neighbour_still_deg=args.still_deg)
-        x0, rows = None, []
+        x0, rows, evidence_rows = None, [], []
         for k in (float(s) for s in args.stiffness.split(",")):
             mk = tasks.task_model(k)
             r = tasks.optimise_press(mk, task, tasks.OptimiserConfig(time_budget_s=args.budget_s), x0=x0)
@@ -80,10 +104,16 @@ def main(argv=None) -> int:
                 row["ctrl_sha256"] = _save_ctrl(out.with_name(f"{out.stem}_k{int(k)}.npz"), r.ctrl_n)
                 x0 = r.x
             rows.append(row)
+            if args.evidence is not None:
+                evidence_rows.append(_evidence_row(args.evidence, k, task, verdict, bound, r))
             print(f"k {k:8.0f} N/m  {verdict:10s} ED needed >= {bound.needed_n(k):6.2f} N  held {a.held_s:.3f} s  "
                   f"neighbour {a.neighbour_max_depth_mm:.2f} mm {a.neighbour_max_joint_deg:.2f} deg  {r.wall_s:.1f} s",
                   flush=True)
         record["sweep"] = rows
+        if args.evidence is not None:
+            write_json(args.evidence / "verdicts.json", evidence_rows)
+            record["evidence"] = {"folder": str(args.evidence),
+                                  "verdicts": {r["name"]: r["verdict"] for r in evidence_rows}}
     write_json(out, record)
     print(f"wrote {out}")
     return 0

@@ -280,3 +280,40 @@ def test_shared_flexor_bound_never_rules_out_a_still_neighbour_at_5_deg():
     tight = shared_flexor_bound(still_deg=2.0)  # grid 41: 21 misses the minimum (4.45 mm, not 3.02)
     assert 10000.0 < tight.critical_stiffness_n_m < 30000.0
     assert shared_flexor_bound(still_deg=2.0, limit_margin_deg=5.0).critical_stiffness_n_m == float("inf")
+
+
+JUNCTURAE_ZERO_PRESS = REPO / "experiments" / "results" / "hand_independence-20261224T164912Z_k0.npz"
+
+
+def test_a_hand_press_is_written_as_the_surgery_studys_files_and_replays(tmp_path):
+    """The evidence of a press (the neighbour still within 5 deg, no juncturae): the shared
+    checker replays the presser's key, the hand's checker the whole task; weakened tensions and a
+    neighbour band the press does not keep are refused."""
+    import json
+
+    from conftest import SHARED
+    from mjx_finger.hand import evidence
+
+    ctrl = np.load(JUNCTURAE_ZERO_PRESS)["ctrl_n"]
+    task = tasks.PressTask(neighbour_still_deg=5.0)
+    row = {"name": "juncturae 0 N/m", "verdict": "presses", "need_n": 13.64, "bound_n": 40.0}
+    good = evidence.write_press(tmp_path / "j0", 0.0, task, ctrl, row)
+    m = tasks.task_model(0.0)
+    expected = tasks.assess(m, task, tasks.rollout_c(m, ctrl)[0][:-1])
+    assert good["verdict"] == "presses" and expected.met
+    assert good["held_s"] == pytest.approx(expected.held_s, abs=2 * m.opt.timestep)
+    assert good["neighbour_max_joint_deg"] == pytest.approx(expected.neighbour_max_joint_deg, abs=0.05)
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "j0" / "model.xml")).joint("key").type == mujoco.mjtJoint.mjJNT_SLIDE
+    weak = evidence.write_press(tmp_path / "weak", 0.0, task, 0.5 * ctrl, row)
+    tight = evidence.write_press(tmp_path / "tight", 0.0, tasks.PressTask(neighbour_still_deg=1.0), ctrl, row)
+    assert weak["verdict"] == "undecided" and tight["verdict"] == "undecided"
+    cannot = evidence.write_unpressed(tmp_path / "j8000", {"name": "juncturae 8000 N/m", "verdict": "cannot",
+                                                          "need_n": 48.28, "bound_n": 40.0})
+    (tmp_path / "verdicts.json").write_text(json.dumps([good, cannot]))
+    assert evidence.check(tmp_path) == 0
+    tool = SHARED / "tools" / "check_verdicts.py"
+    if tool.exists():
+        res = subprocess.run([sys.executable, str(tool), str(tmp_path)], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0 and "2 of 2 variants decided and verified" in res.stdout, res.stdout
+    (tmp_path / "verdicts.json").write_text(json.dumps([good, {**tight, "verdict": "presses"}]))
+    assert evidence.check(tmp_path) == 1
