@@ -3,7 +3,8 @@
 1. "press the index's key, keep the middle finger's key up (<= 2 mm)", the intact two-finger
    hand, trained from every tension 0;
 2. the sweep: juncturae of each stiffness (none to strong), the neighbour also held still
-   (within 5 deg), each strength started from the previous strength's tensions; its verdict
+   (within 5 deg), each strength started from the previous strength's tensions, then (if that
+   does not press) from every tension 0, within ``--budget-s``; its verdict
    ``presses`` (the replayed rollout meets the task), ``cannot`` (the static bound,
    :mod:`mjx_finger.hand.bound`) or ``undecided``.
 
@@ -93,13 +94,22 @@ def main(argv=None) -> int:
         x0, rows, evidence_rows = None, [], []
         for k in (float(s) for s in args.stiffness.split(",")):
             mk = tasks.task_model(k)
-            r = tasks.optimise_press(mk, task, tasks.OptimiserConfig(time_budget_s=args.budget_s), x0=x0)
+            t_k, starts = time.perf_counter(), 0
+            for start in ([x0, None] if x0 is not None else [None]):  # the previous press, then every tension 0
+                left = args.budget_s - (time.perf_counter() - t_k)
+                if left <= 0:
+                    break
+                r = tasks.optimise_press(mk, task, tasks.OptimiserConfig(time_budget_s=left), x0=start)
+                starts += 1
+                if r.assessment.met:
+                    break
             a = r.assessment
             verdict = "presses" if a.met else ("cannot" if bound.verdict(k) == "cannot" else "undecided")
             if a.met and bound.verdict(k) == "cannot":
                 verdict = "contradiction"
             row = {"stiffness_n_m": k, "verdict": verdict, "bound_ed_needed_n": bound.needed_n(k),
-                   "assessment": a.as_dict(), "wall_s": r.wall_s, "iterations": r.iterations}
+                   "assessment": a.as_dict(), "wall_s": time.perf_counter() - t_k, "iterations": r.iterations,
+                   "starts": starts}
             if a.met:
                 row["ctrl_sha256"] = _save_ctrl(out.with_name(f"{out.stem}_k{int(k)}.npz"), r.ctrl_n)
                 x0 = r.x
@@ -107,7 +117,8 @@ def main(argv=None) -> int:
             if args.evidence is not None:
                 evidence_rows.append(_evidence_row(args.evidence, k, task, verdict, bound, r))
             print(f"k {k:8.0f} N/m  {verdict:10s} ED needed >= {bound.needed_n(k):6.2f} N  held {a.held_s:.3f} s  "
-                  f"neighbour {a.neighbour_max_depth_mm:.2f} mm {a.neighbour_max_joint_deg:.2f} deg  {r.wall_s:.1f} s",
+                  f"neighbour {a.neighbour_max_depth_mm:.2f} mm {a.neighbour_max_joint_deg:.2f} deg  "
+                  f"{row['wall_s']:.1f} s, {starts} start(s)",
                   flush=True)
         record["sweep"] = rows
         if args.evidence is not None:
