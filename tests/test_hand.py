@@ -282,7 +282,7 @@ def test_shared_flexor_bound_never_rules_out_a_still_neighbour_at_5_deg():
     assert shared_flexor_bound(still_deg=2.0, limit_margin_deg=5.0).critical_stiffness_n_m == float("inf")
 
 
-JUNCTURAE_ZERO_PRESS = REPO / "experiments" / "results" / "hand_independence-20261224T164912Z_k0.npz"
+JUNCTURAE_ZERO_PRESS = REPO / "experiments" / "results" / "hand_independence-20261225T003423Z_k0.npz"
 
 
 def test_a_hand_press_is_written_as_the_surgery_studys_files_and_replays(tmp_path):
