@@ -97,7 +97,7 @@ def main(argv=None) -> int:
             t_k, starts = time.perf_counter(), 0
             for start in ([x0, None] if x0 is not None else [None]):  # the previous press, then every tension 0
                 left = args.budget_s - (time.perf_counter() - t_k)
-                if left <= 0:
+                if starts and left <= 0:
                     break
                 r = tasks.optimise_press(mk, task, tasks.OptimiserConfig(time_budget_s=left), x0=start)
                 starts += 1

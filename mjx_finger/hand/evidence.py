@@ -27,7 +27,8 @@ import mujoco
 import numpy as np
 
 from mjx_finger.hand.model import load_hand_spec
-from mjx_finger.hand.tasks import FULL_PRESS_FRACTION, PressTask, longest_run_s
+from mjx_finger.hand.tasks import FULL_PRESS_FRACTION, PressTask, flexion_qpos, longest_run_s
+from mjx_finger.io_utils import write_json
 from mjx_finger.surgery.evidence import EvidenceError, model_from_spec, read_evidence, write_evidence
 
 PRESSER_KEY_JOINT = "key"
@@ -56,15 +57,6 @@ class HandReplay:
     met: bool
 
 
-def _neighbour_flexion_qpos(m: mujoco.MjModel, neighbour: str) -> list[int]:
-    out = []
-    for j in ("MCP", "PIP", "DIP"):
-        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{neighbour}_{j}")
-        if jid >= 0:
-            out.append(int(m.jnt_qposadr[jid]))
-    return out
-
-
 def replay(folder, criteria: dict | None = None) -> HandReplay:
     """Replay ``folder``'s files with plain MuJoCo and judge them by ``criteria`` (default: the
     folder's ``verdict.json``'s ``criteria``: ``neighbour``, ``hold_s``, ``neighbour_max_mm``,
@@ -84,7 +76,7 @@ def replay(folder, criteria: dict | None = None) -> HandReplay:
     kp = int(m.jnt_qposadr[m.joint(PRESSER_KEY_JOINT).id])
     kn = int(m.jnt_qposadr[m.joint(f"{criteria['neighbour']}_key").id])
     stroke = -float(m.jnt_range[m.joint(PRESSER_KEY_JOINT).id][0])
-    nj = _neighbour_flexion_qpos(m, criteria["neighbour"])
+    nj = flexion_qpos(m, criteria["neighbour"])
     q0 = d.qpos[nj].copy()
     dp, dn, dev = np.empty(len(ctrl)), np.empty(len(ctrl)), 0.0
     for k, row in enumerate(ctrl):
@@ -134,8 +126,6 @@ def write_unpressed(folder, row: dict) -> dict:
 
 
 def _write_row(folder: pathlib.Path, row: dict) -> None:
-    from mjx_finger.io_utils import write_json
-
     write_json(folder / VERDICT_FILE, row)
 
 

@@ -114,7 +114,8 @@ def reach_start(m: mujoco.MjModel, slip_n: float, knots: int = 9) -> np.ndarray:
     return x0.ravel()
 
 
-def _flexion_qpos(m: mujoco.MjModel, finger: str) -> np.ndarray:
+def flexion_qpos(m: mujoco.MjModel, finger: str) -> np.ndarray:
+    """Indices into ``qpos`` of ``finger``'s flexion joints (MCP, PIP, DIP; not the ab/adduction)."""
     return np.array([m.joint(j).qposadr[0] for j in finger_joints(m, finger) if not j.endswith("_abd")])
 
 
@@ -133,7 +134,7 @@ def assess(m: mujoco.MjModel, task: PressTask, qpos: np.ndarray) -> Assessment:
     dp = -qpos[:, key_qpos_index(m, task.presser)]
     dn = -qpos[:, key_qpos_index(m, task.neighbour)]
     held = longest_run_s(dp >= FULL_PRESS_FRACTION * stroke, m.opt.timestep)
-    nj = _flexion_qpos(m, task.neighbour)
+    nj = flexion_qpos(m, task.neighbour)
     dev_deg = float(np.degrees(np.abs(qpos[:, nj] - qpos[0, nj]).max()))
     still = None if task.neighbour_still_deg is None else dev_deg <= task.neighbour_still_deg
     return Assessment(pressed=held >= task.hold_s - 1e-9, neighbour_up=float(dn.max()) <= task.neighbour_max_mm * 1e-3,
@@ -188,7 +189,7 @@ def optimise_press(m: mujoco.MjModel, task: PressTask = PressTask(), config: Opt
     live, _, _ = _knots(m, config.knots, task.duration_s)
     stroke = -float(m.jnt_range[m.joint(f"{task.presser}_key").id][0])
     kp, kn = key_qpos_index(m, task.presser), key_qpos_index(m, task.neighbour)
-    nj = _flexion_qpos(m, task.neighbour)
+    nj = flexion_qpos(m, task.neighbour)
     w0, w1 = (int(round(s / dt)) for s in task.hold_window_s)
     datas = [mujoco.MjData(m) for _ in range(max(1, config.threads))]
     d = datas[0]

@@ -52,7 +52,7 @@ def hold_patterns(m: mujoco.MjModel, ranked, config: CatchConfig = CatchConfig()
     frictionless = static_hold.frictionless_bounds(m, np.array([b.q_rad for b in ranked]))
     candidates = static_hold.hold_candidates(sorted(ranked, key=lambda b: -b.force_n), frictionless, config.candidates)
     holds = static_hold.settled_holds(m, candidates, config.static_hold_config)
-    steps = sum(len(p) + 1 for _, p in candidates) * int(round(config.static_hold_config.duration_s / m.opt.timestep))
+    steps = static_hold.rollout_count(candidates) * int(round(config.static_hold_config.duration_s / m.opt.timestep))
     patterns: list[np.ndarray] = []
     for h in holds:
         t = np.round(np.asarray(h.tensions_n, dtype=float), 2)

@@ -341,25 +341,25 @@ def search_press(m: mujoco.MjModel, qpos0, qvel0, need_n: float, config: SearchC
     pressed = posture_pass(CONFIGS[:config.first_approaches])
     if pressed is not None or out_of_time() or found is None:
         return done(pressed)
-    caught_patterns: list = []
+    caught_patterns: np.ndarray | None = None
     caught_seeds: set = set()
 
     def caught() -> Attempt | None:
         """The catch stage over the deepest posture attempts not caught before (the patterns
         measured once)."""
+        nonlocal caught_patterns
         if config.catch_config is None or out_of_time():
             return None
-        if not caught_patterns:
-            patterns, steps = catch.hold_patterns(m, ranked or candidates, config.catch_config)
+        if caught_patterns is None:
+            caught_patterns, steps = catch.hold_patterns(m, ranked or candidates, config.catch_config)
             budget.spend(steps)
-            caught_patterns.append(patterns)
         seeds = [a for a in sorted(attempts, key=lambda a: -a.depth_max_m) if id(a) not in caught_seeds]
         seeds = seeds[:config.catch_config.seeds]
         caught_seeds.update(id(a) for a in seeds)
         if not seeds:
             return None
         stroke = seeds[0].record.stroke_m
-        rec = catch.catch_press(m, qpos0, qvel0, [s.record for s in seeds], caught_patterns[0], config.catch_config,
+        rec = catch.catch_press(m, qpos0, qvel0, [s.record for s in seeds], caught_patterns, config.catch_config,
                                 lambda depth: is_press(*_held_released(m, depth, stroke), config.hold_margin_s),
                                 budget)
         if rec is None:

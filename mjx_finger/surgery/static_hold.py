@@ -102,6 +102,12 @@ def flexors_at_max(m: mujoco.MjModel) -> np.ndarray:
     return flexors
 
 
+def rollout_count(candidates) -> int:
+    """How many rollouts :func:`settled_holds` runs from ``candidates``: each posture's bound
+    tensions and every flexor at its maximum."""
+    return sum(len(patterns) + 1 for _, patterns in candidates)
+
+
 def settled_holds(m: mujoco.MjModel, candidates, config: StaticHoldConfig = StaticHoldConfig()) -> list[StaticHold]:
     """Every rollout from ``candidates`` (:func:`hold_candidates`: each posture with its bounds'
     tensions; every flexor at its maximum is tried too; the module docstring) that ends still on
@@ -148,4 +154,4 @@ def settled_hold(m: mujoco.MjModel, candidates, config: StaticHoldConfig = Stati
     """The deepest key the finger holds still from ``candidates`` (:func:`settled_holds`), or a
     depth of 0 where none ends still on the key."""
     holds = settled_holds(m, candidates, config)
-    return holds[0] if holds else StaticHold(0.0, 0.0, None, None, sum(len(p) + 1 for _, p in candidates))
+    return holds[0] if holds else StaticHold(0.0, 0.0, None, None, rollout_count(candidates))
