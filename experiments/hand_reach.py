@@ -18,7 +18,12 @@ the presser's joint limits given ``--limit-margin-deg``) or ``undecided``.
 
 Writes ``--out`` (a new ``experiments/results/hand_reach-<UTC>.json`` unless given) and the
 tensions beside it (``<stem>_reach.npz``, ``<stem>_reach_still.npz``, ``<stem>_sf<k>.npz``);
-never over an existing file.
+never over an existing file.  With ``--evidence DIR`` (a new folder) also the surgery study's
+files (:mod:`mjx_finger.hand.evidence`): ``DIR/verdicts.json`` and a folder per variant
+(``reach``, ``reach_still``, ``shared_flexor_<k>``), each press's ``model.xml`` the variant's
+hand (the moved key, the shared belly and its split) replayable with plain MuJoCo
+(``python ../shared/tools/check_verdicts.py DIR`` for the presser's key,
+``python -m mjx_finger.hand.evidence DIR`` for the whole task).
 """
 
 from __future__ import annotations
@@ -38,7 +43,8 @@ from mjx_finger.hand import tasks  # noqa: E402
 from mjx_finger.hand.bound import shared_flexor_bound  # noqa: E402
 from mjx_finger.hand.model import finger_joints  # noqa: E402
 from mjx_finger.hand.sim import rollout_c  # noqa: E402
-from mjx_finger.io_utils import atomic_path, new_results_path, provenance, refuse_overwrite, write_json  # noqa: E402
+from mjx_finger.io_utils import (ResultsExistError, atomic_path, new_results_path, provenance,  # noqa: E402
+                                 refuse_overwrite, write_json)
 
 FP_ARMS_M = np.array([0.022, 0.021, 0.012])
 """The FP's moment arms at MCP, PIP, DIP (m, constant: pulley-routed)."""
@@ -68,7 +74,32 @@ def reach_figures(m, qpos: np.ndarray) -> dict:
             "pad_y_while_down_m": [min(ys), max(ys)] if ys else None}
 
 
-def run_reach(args, out: pathlib.Path) -> dict:
+def _write_variant(folder: pathlib.Path, row: dict, task: tasks.PressTask, r: tasks.PressResult, wall_s: float,
+                   **model) -> dict:
+    """The variant's row of the evidence's ``verdicts.json``, its ``folder`` written: the press's
+    files where ``r`` meets the task (``model``: :func:`mjx_finger.hand.evidence.write_press`'s
+    options), else the row with why it has none."""
+    from mjx_finger.hand import evidence
+
+    a = r.assessment
+    if a.met:
+        return evidence.write_press(folder, 0.0, task, r.ctrl_n, row, **model)
+    if row.get("evidence") is None:
+        row = {**row, "evidence": f"no press found in {wall_s:.1f} s (best: held {a.held_s:.3f} s, the neighbour's key "
+                                  f"{max(a.neighbour_max_depth_mm, 0.0) + 0.0:.2f} mm down, its joints moved "
+                                  f"{a.neighbour_max_joint_deg:.2f} deg)"}
+    return evidence.write_unpressed(folder, row)
+
+
+def _reach_variant(folder: pathlib.Path, name: str, task: tasks.PressTask, r: tasks.PressResult, wall_s: float) -> dict:
+    row = {"name": name, "key_offsets_m": dict(tasks.REACH_OFFSETS_M),
+           "verdict": "presses" if r.assessment.met else "undecided", "evidence": None}
+    return _write_variant(folder, row, task, r, wall_s, key_offsets_m=tasks.REACH_OFFSETS_M)
+
+
+def run_reach(args, out: pathlib.Path, evidence_rows: list | None = None) -> dict:
+    """The reach and the still-neighbour reach; with ``args.evidence`` their rows appended to
+    ``evidence_rows`` (folders ``reach``, ``reach_still``)."""
     m = tasks.reach_model()
     config = tasks.OptimiserConfig(threads=args.threads, time_budget_s=args.reach_budget_s)
     x0 = tasks.reach_start(m, args.start_slip_n, config.knots)
@@ -83,6 +114,8 @@ def run_reach(args, out: pathlib.Path) -> dict:
            "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach.npz"), r.ctrl_n)}
     print(f"reach: start {r.start}\n       trained {r.assessment} {wall:.1f} s, "
           f"max |MCP_abd| {rec['trained']['max_abs_mcp_abd_deg']:.2f} deg", flush=True)
+    if evidence_rows is not None:
+        evidence_rows.append(_reach_variant(args.evidence / "reach", "reach", tasks.PressTask(), r, wall))
     task = tasks.PressTask(neighbour_still_deg=args.still_deg)
     t0 = time.perf_counter()
     s = start = tasks.optimise_press(m, task, config, x0=r.x)
@@ -96,12 +129,30 @@ def run_reach(args, out: pathlib.Path) -> dict:
                     "wall_s": wall, "rounds": rounds, "iterations": iterations, "rollouts": rollouts,
                     "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach_still.npz"), s.ctrl_n)}
     print(f"reach, middle finger still: {s.assessment} {wall:.1f} s", flush=True)
+    if evidence_rows is not None:
+        evidence_rows.append(_reach_variant(args.evidence / "reach_still", f"reach, middle finger still "
+                                            f"({args.still_deg:g} deg)", task, s, wall))
     return rec
 
 
+def shared_surgery(stiffness_n_m: float) -> list[dict]:
+    """The shared flexor's surgery op (one belly on the index's and the middle finger's FP)."""
+    return [{"op": "shared_flexor", "fingers": ["index", "middle"], "split_stiffness_n_m": stiffness_n_m}]
+
+
 def shared_model(stiffness_n_m: float):
-    return tasks.task_model(surgery=[{"op": "shared_flexor", "fingers": ["index", "middle"],
-                                      "split_stiffness_n_m": stiffness_n_m}])
+    return tasks.task_model(surgery=shared_surgery(stiffness_n_m))
+
+
+def _shared_flexor_variant(folder: pathlib.Path, k: float, task, verdict: str, bound, r, wall_s: float) -> dict:
+    """The stiffness's row of the evidence's ``verdicts.json`` (``need_n`` / ``bound_n``: the still
+    neighbour's ED, as the juncturae sweep's), its folder ``shared_flexor_<k>`` written."""
+    need = bound.needed_n(k)
+    row = {"name": f"shared flexor, split {k:g} N/m", "split_stiffness_n_m": k, "verdict": verdict,
+           "need_n": round(need, 6), "bound_n": bound.ed_max_n,
+           "evidence": (f"the neighbour's ED needs {need:.2f} N to keep it still against the shared belly, above its "
+                        f"{bound.ed_max_n:.0f} N" if verdict == "cannot" else None)}
+    return _write_variant(folder / f"shared_flexor_{int(k)}", row, task, r, wall_s, surgery=shared_surgery(k))
 
 
 def _hold_figures(m, r: tasks.PressResult) -> dict:
@@ -141,7 +192,9 @@ def _score(a: tasks.Assessment) -> tuple:
     return a.met, a.neighbour_up and a.neighbour_still is not False, a.held_s
 
 
-def run_shared_flexor(args, out: pathlib.Path) -> dict:
+def run_shared_flexor(args, out: pathlib.Path, evidence_rows: list | None = None) -> dict:
+    """The sweep over the split's stiffness; with ``args.evidence`` a row a stiffness appended to
+    ``evidence_rows``."""
     bound = shared_flexor_bound(still_deg=args.still_deg, limit_margin_deg=args.limit_margin_deg)
     hard = shared_flexor_bound(still_deg=args.still_deg)
     rec = {"hard_limits_critical_stiffness_n_m": hard.critical_stiffness_n_m,
@@ -180,6 +233,8 @@ def run_shared_flexor(args, out: pathlib.Path) -> dict:
             row["ctrl_sha256"] = _save_ctrl(out.with_name(f"{out.stem}_sf{int(k)}.npz"), best.ctrl_n)
             x_prev = best.x
         rows.append(row)
+        if evidence_rows is not None:
+            evidence_rows.append(_shared_flexor_variant(args.evidence, k, task, verdict, bound, best, row["wall_s"]))
         print(f"k {k:8.0f} N/m  {verdict:10s} held {a.held_s:.3f} s  middle {a.neighbour_max_depth_mm:.2f} mm "
               f"{a.neighbour_max_joint_deg:.2f} deg  index FP exc {1e3 * row['index_fp_excursion_max_m']:.2f} mm "
               f"(bound <= {1e3 * row['bound_presser_max_excursion_m']:.2f})  belly {row['belly_max_n']:.1f} N  "
@@ -205,13 +260,26 @@ def main(argv=None) -> int:
                    help="the bound's give of the presser's joint limits (deg; the limits are soft)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", type=pathlib.Path, default=None)
+    p.add_argument("--evidence", type=pathlib.Path, default=None,
+                   help="a new folder for the verdicts.json and per-variant replay files")
     args = p.parse_args(argv)
-    out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "hand_reach"))
+    if args.evidence is not None and args.evidence.exists():
+        sys.exit(f"error: {args.evidence} exists; name a new folder for the evidence")
+    try:
+        out = refuse_overwrite(args.out or new_results_path(ROOT / "experiments" / "results", "hand_reach"))
+    except ResultsExistError as err:
+        sys.exit(f"error: {err}")
+    if args.evidence is not None:
+        args.evidence.mkdir(parents=True)
+    evidence_rows = None if args.evidence is None else []
     record = {"provenance": provenance(" ".join(["python -m experiments.hand_reach", *(argv or sys.argv[1:])]))}
     if args.task in ("reach", "all"):
-        record["reach"] = run_reach(args, out)
+        record["reach"] = run_reach(args, out, evidence_rows)
     if args.task in ("shared_flexor", "all"):
-        record["shared_flexor"] = run_shared_flexor(args, out)
+        record["shared_flexor"] = run_shared_flexor(args, out, evidence_rows)
+    if evidence_rows is not None:
+        write_json(args.evidence / "verdicts.json", evidence_rows)
+        record["evidence"] = {"folder": str(args.evidence), "verdicts": {r["name"]: r["verdict"] for r in evidence_rows}}
     write_json(out, record)
     print(f"wrote {out}")
     return 0

@@ -228,8 +228,8 @@ def test_hand_video_frames_show_the_hand(tmp_path):
 
 REACH_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261224T203404Z"
 """``python -m experiments.hand_reach --task reach``'s results (docs/hand.md)."""
-SHARED_FLEXOR_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261224T201746Z"
-"""``python -m experiments.hand_reach --task all``'s results: the shared-flexor sweep (docs/hand.md)."""
+SHARED_FLEXOR_RESULTS = REPO / "experiments" / "results" / "hand_reach-20261225T013305Z"
+"""``python -m experiments.hand_reach --task shared_flexor``'s results (docs/hand.md)."""
 
 
 def test_reach_key_sits_one_pitch_over_and_bad_offsets_fail():

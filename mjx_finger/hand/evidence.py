@@ -1,10 +1,12 @@
 """A hand study's evidence: the surgery study's files (:mod:`mjx_finger.surgery.evidence`) for the
 hand's independence task, replayable with plain MuJoCo.
 
-Each strength's folder holds ``model.xml`` (the two-finger hand with its keys and couplings,
+Each variant's folder holds ``model.xml`` (the two-finger hand with its keys and couplings,
 the presser's key joint named ``key``: the name ``check_verdicts.py`` reads; the neighbour's key
 keeps ``<finger>_key``), ``initial_state.json``, ``applied_forces.csv`` (one row per ``mj_step``)
-and ``verdict.json`` (the row, with the task's criteria).  The study's ``verdicts.json`` lists the
+and ``verdict.json`` (the row, with the task's criteria).  The variant is the juncturae's
+stiffness, hand surgery ops (a shared flexor: ``experiments/hand_reach.py``) and moved keys
+(the sideways reach), all written into ``model.xml``.  The study's ``verdicts.json`` lists the
 rows: ``name``, ``folder``, ``verdict``, and ``need_n`` / ``bound_n``: the tension the neighbour's
 extensor needs to stay still (:mod:`mjx_finger.hand.bound`) and its maximum, so a "cannot" is
 ``bound_n < need_n`` as in the surgery study.
@@ -22,6 +24,7 @@ import dataclasses
 import json
 import pathlib
 import sys
+from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -36,12 +39,13 @@ PRESSER_KEY_JOINT = "key"
 VERDICT_FILE = "verdict.json"
 
 
-def evidence_spec(juncturae_n_m: float, task: PressTask = PressTask(), *, timestep_s: float = 0.002,
-                  surgery=()) -> mujoco.MjSpec:
-    """The task's hand (:func:`tasks.task_model`'s options) with the presser's key joint named
-    :data:`PRESSER_KEY_JOINT`; a name changes nothing in the physics."""
+def evidence_spec(juncturae_n_m: float = 0.0, task: PressTask = PressTask(), *, timestep_s: float = 0.002,
+                  surgery: Sequence[Mapping] = (), key_offsets_m: Mapping[str, float] | None = None) -> mujoco.MjSpec:
+    """The task's hand (:func:`tasks.task_model`'s options: juncturae, hand surgery ops, keys moved
+    sideways) with the presser's key joint named :data:`PRESSER_KEY_JOINT`; a name changes
+    nothing in the physics."""
     spec = load_hand_spec(fingers=(task.presser, task.neighbour), piano_keys=True, timestep_s=timestep_s,
-                          juncturae_n_m=juncturae_n_m, surgery=surgery)
+                          juncturae_n_m=juncturae_n_m, surgery=surgery, key_offsets_m=key_offsets_m)
     spec.joint(f"{task.presser}_key").name = PRESSER_KEY_JOINT
     return spec
 
@@ -93,11 +97,18 @@ def replay(folder, criteria: dict | None = None) -> HandReplay:
                       dev_deg, bool(met))
 
 
-def write_press(folder, juncturae_n_m: float, task: PressTask, ctrl_n: np.ndarray, row: dict) -> dict:
+def write_press(folder, juncturae_n_m: float, task: PressTask, ctrl_n: np.ndarray, row: dict, *,
+                surgery: Sequence[Mapping] = (), key_offsets_m: Mapping[str, float] | None = None) -> dict:
     """Write a press's files and ``verdict.json`` into ``folder``; replay them; return ``row``
-    with the replay's figures (``verdict`` ``presses`` only if the replay meets the task)."""
+    with the replay's figures (``verdict`` ``presses`` only if the replay meets the task).  The
+    model is :func:`evidence_spec`'s with ``juncturae_n_m``, ``surgery`` and ``key_offsets_m``;
+    ``ctrl_n [T, nu]`` its tensions (N, one row per step)."""
     folder = pathlib.Path(folder)
-    xml, m = model_from_spec(evidence_spec(juncturae_n_m, task))
+    xml, m = model_from_spec(evidence_spec(juncturae_n_m, task, surgery=surgery, key_offsets_m=key_offsets_m))
+    ctrl_n = np.asarray(ctrl_n, dtype=float)
+    if ctrl_n.ndim != 2 or ctrl_n.shape[1] != m.nu:
+        raise EvidenceError(f"ctrl_n must be [steps, {m.nu}] (one column per actuator of the model), "
+                            f"got shape {ctrl_n.shape}")
     d = mujoco.MjData(m)
     mujoco.mj_resetData(m, d)
     mujoco.mj_forward(m, d)
@@ -117,7 +128,7 @@ def write_press(folder, juncturae_n_m: float, task: PressTask, ctrl_n: np.ndarra
 
 
 def write_unpressed(folder, row: dict) -> dict:
-    """``verdict.json`` for a strength without a press (``cannot`` by the bound, or ``undecided``)."""
+    """``verdict.json`` for a variant without a press (``cannot`` by the bound, or ``undecided``)."""
     folder = pathlib.Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     row = {**row, "folder": folder.name}
@@ -136,8 +147,8 @@ def check(out) -> int:
     try:
         rows = json.loads((out / "verdicts.json").read_text())
     except (OSError, json.JSONDecodeError) as err:
-        print(f"error: {out / 'verdicts.json'}: {err}; run python -m experiments.hand_independence --evidence {out}",
-              file=sys.stderr)
+        print(f"error: {out / 'verdicts.json'}: {err}; write it with --evidence {out} "
+              "(python -m experiments.hand_independence or experiments.hand_reach)", file=sys.stderr)
         return 1
     bad = 0
     for r in rows:
@@ -156,7 +167,7 @@ def check(out) -> int:
             print(f"{r['name']}: {r['verdict']} (not decided)")
         bad += not ok
     decided = len(rows) - bad
-    print(f"{decided} of {len(rows)} strengths decided and verified")
+    print(f"{decided} of {len(rows)} variants decided and verified")
     return bad
 
 
