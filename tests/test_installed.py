@@ -89,7 +89,22 @@ def test_installed_command_trains_one_step_and_writes_a_video(installed, tmp_pat
                          cwd=elsewhere, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr
     metrics = json.loads((run / "metrics.json").read_text())
-    assert metrics["steps"] == 1 and np.isfinite(metrics["fingertip_rmse_m"])
+    assert metrics["steps"] == 1
+    # the installed command trains what the checkout trains (the same command, in this process):
+    # the same losses and fingertip RMSE (measured: equal to the last bit; a finger.xml with one
+    # joint's damping 1e-6 relative off moves the RMSE by 8.8e-7 relative)
+    from mjx_finger.cli import main as checkout_cli
+
+    here_run = tmp_path / "checkout"
+    assert checkout_cli(["train", "custom", "--reference", str(reference), "--steps", "1", "--out", str(here_run),
+                         "--cache-dir", JAX_CACHE_DIR, "--quiet", "--no-video"]) == 0
+    here = json.loads((here_run / "metrics.json").read_text())
+    print(f"\nfingertip RMSE after one step: installed {metrics['fingertip_rmse_m']!r} m, checkout "
+          f"{here['fingertip_rmse_m']!r} m")
+    assert metrics["fingertip_rmse_m"] == pytest.approx(here["fingertip_rmse_m"], rel=1e-11, abs=0), (
+        metrics["fingertip_rmse_m"], here["fingertip_rmse_m"])
+    losses = json.loads((run / "losses.json").read_text())
+    assert losses == pytest.approx(json.loads((here_run / "losses.json").read_text()), rel=1e-11, abs=0), losses
     assert "video.mp4" in metrics["files"] and (run / "video.mp4").stat().st_size > 1000
     import imageio.v3 as iio
 

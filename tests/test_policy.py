@@ -211,6 +211,28 @@ def test_track_with_the_shipped_policy_reaches_its_documented_grasp_figure(tmp_p
     assert metrics["max_error_m"] < 1.7e-3, metrics["max_error_m"]
 
 
+FINE_TUNED_GRASP_M = 0.180e-3
+"""The grasp after 20 fine-tuning steps of the shipped policy (``bench/policy_eval.py
+--fine-tune 20``: ``bench/results/policy_eval_amd-epyc-2core.json``, README); zero-shot 0.288 mm."""
+
+
+def test_fine_tuning_the_shipped_policy_reaches_its_documented_grasp_figure(tmp_path):
+    """``track --reference grasp --fine-tune 20`` with the shipped policy: 20 Adam steps through
+    MJX, scored with C MuJoCo: measured 0.1802 mm.  The bounds, within 10 % of the documented
+    0.180 mm either way, fail a fine-tuning that stops short (10 steps: 0.271 mm), one whose
+    gradient has the wrong sign (every step undone: the zero-shot 0.288 mm) and one that no
+    longer reaches the documented figure (a tenth of the learning rate: 0.128 mm)."""
+    from mjx_finger.policy.track import main
+
+    assert main(["--reference", "grasp", "--fine-tune", "20", "--out", str(tmp_path / "t"), "--no-video",
+                 "--quiet"]) == 0
+    metrics = json.loads((tmp_path / "t" / "metrics.json").read_text())
+    tuned, zero_shot = metrics["fingertip_rmse_m"], metrics["zero_shot_fingertip_rmse_m"]
+    print(f"\ngrasp: zero-shot {1e3 * zero_shot:.4f} mm, after 20 fine-tuning steps {1e3 * tuned:.4f} mm")
+    assert zero_shot == pytest.approx(0.288e-3, rel=0.02), zero_shot
+    assert 0.9 * FINE_TUNED_GRASP_M < tuned < 1.1 * FINE_TUNED_GRASP_M, tuned
+
+
 def test_shipped_policy_tracks_held_out_movements_and_the_step_task():
     """The shipped policy (models/policy), zero-shot with C MuJoCo in the loop, no compilation:
     on 16 of its held-out movements (its own stream: the posture-seeking share of its

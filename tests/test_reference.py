@@ -112,7 +112,8 @@ def test_bias_and_qacc_match_mujoco(model, params):
     eb, ea = _rel(bias_mj, b_ref), _rel(qacc_mj, a_ref)
     print(f"\nbias: max rel err {eb:.2e}; qacc (random joint torques): {ea:.2e}")
     assert eb < 5e-14  # measured 7.3e-16; was 1e-6
-    assert ea < 5e-13  # measured 8.9e-15 (the solve through M adds its condition number); was 1e-6
+    # measured 8.9e-15, 9.4e-15 at the suite's XLA -O0 (the solve through M adds its condition number); was 1e-6
+    assert ea < 5e-13
 
 
 def test_qacc_under_tendon_forces_matches_mujoco(model, params):
@@ -251,20 +252,23 @@ def test_thesis_tendon_torques_and_piano_key():
     np.testing.assert_allclose(R.generalized_force(start, jnp.zeros(4), "thesis_faithful"), 0.0)
 
 
-ODEINT_RTOL = 2e-3
-"""About 2x the measured worst error of ``test_gradient_through_odeint`` (9.6e-4: two adaptive solves)."""
+ODEINT_RTOL = 4e-6
+"""About 8x the measured worst error of ``test_gradient_through_odeint`` (4.7e-7 at the suite's XLA
+-O0, 7.3e-7 compiled as a user's run).  At the solver tolerance 1e-10 and a difference step of
+1e-4 the differences are 1e-3 off the adjoint (the adaptive steps' own noise), and a bound
+there passes a gradient 1e-4 off; this one fails one 1e-5 off."""
 
 
 def test_gradient_through_odeint():
     forces = R.constant_forces([0.0, 0.5, 2.0, 0.5], 0.02, DT)
 
     def loss(f):
-        ys = R.integrate_theta(f, DT, None, "joint_torque", rtol=1e-10, atol=1e-10)
+        ys = R.integrate_theta(f, DT, None, "joint_torque", rtol=1e-12, atol=1e-12)
         return jnp.sum(ys[-1, :3] ** 2)
 
     loss = jax.jit(loss)
     g = jax.jit(jax.grad(loss))(forces)
-    h = 1e-4
+    h = 1e-2  # N, on forces of 0.5-2 N: the truncation error stays below the solver's noise (which grows as h falls)
     worst = 0.0
     rng = np.random.default_rng(0)
     for e in [jnp.zeros_like(forces).at[5, 2].set(1.0), jnp.zeros_like(forces).at[2, 0].set(1.0),

@@ -36,8 +36,9 @@ def test_mjx_matches_c_mujoco_after_1s(finger_model, finger_mjx, rollout_1s, nam
     tip_err = np.abs(np.asarray(tr_mjx.tip_xz_m) - tr_c.tip_xz_m).max()
     len_err = np.abs(np.asarray(tr_mjx.tendon_length_m) - tr_c.tendon_length_m).max()
     print(f"{name}: max |q_mjx - q_c| over 1 s = {err:.2e} rad, tip {tip_err:.2e} m, tendon lengths {len_err:.2e} m")
-    # measured (CPU, float64, 1001 steps): q 5.6e-16 rad (sine), tip 1.4e-16 m, tendon lengths 3.9e-16 m;
-    # bounds ~50-100x those (was 1e-4 rad and 1e-5 m): a changed step, not rounding, would fail them
+    # measured (CPU, float64, 1001 steps): q 5.6e-16 rad (sine; 1.1e-15 at the suite's XLA -O0), tip 1.4e-16 m,
+    # tendon lengths 3.9e-16 m; bounds ~50-100x those (was 1e-4 rad and 1e-5 m): a changed step, not
+    # rounding, would fail them
     assert err < 5e-14
     assert tip_err < 1e-14
     assert len_err < 3e-14
