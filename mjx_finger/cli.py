@@ -12,6 +12,8 @@ COMMANDS = {
     "train": ("mjx_finger.train.__main__", "train tendon forces (or a controller) for a movement"),
     "policy": ("mjx_finger.policy.training:main_policy", "train the closed-loop tracking policy on random movements"),
     "track": ("mjx_finger.policy.track", "track a fingertip or joint-angle path with the (shipped) policy"),
+    "hand-press": ("mjx_finger.hand.training_cli", "the hand: press one key, keep the neighbour's up "
+                                                      "(the trainer's controllers, several starts)"),
     "study": ("mjx_finger.surgery.study", "what-if tendon surgery: retrain every variant of a study file"),
     "keystroke-analysis": ("mjx_finger.surgery.keystroke_analysis", "which tendons take up the piano key's load"),
     "replay": ("mjx_finger.replay", "replay the real finger's measured forces and score the path"),

@@ -1,4 +1,5 @@
-"""Controllers: a params pytree -> tendon forces ``[T, 4]`` (N; FS, IO, FP, ED).
+"""Controllers: a params pytree -> tendon forces ``[T, n_outputs]`` (N; the finger's four:
+FS, IO, FP, ED; the hand's: one per actuator it drives, :mod:`mjx_finger.hand.training`).
 
 Every controller is a small frozen dataclass holding its *static* settings
 (sizes, time step) with three pure functions:
@@ -6,7 +7,8 @@ Every controller is a small frozen dataclass holding its *static* settings
 * ``init(key) -> params`` (a pytree of arrays): the controller's own default start,
 * ``random_init(key) -> params``: a random start drawn from ``key`` (the multi-start
   trainer's other lanes, ``mjx_finger.train.multistart``),
-* ``forces(params) -> [T, 4]`` tensions in ``[0, max_force_n]``.
+* ``forces(params) -> [T, n_outputs]`` tensions in ``[0, max_force_n]`` (``n_outputs``: 4 for
+  the finger, the default).
 
 They are open-loop pattern generators, as in the thesis: ``ctrnn`` (the thesis' 4-neuron
 CTRNN), ``neural`` (ours: a phase-driven CTRNN with a multi-layer read-out) and ``spline``.
@@ -41,38 +43,42 @@ class ThesisCTRNN:
         out_{k+1} = sigmoid(gain * (y_{k+1} + bias))
         force_k = max_force_n * out_{k+1}          (neuron k -> FS, IO, FP, ED)
 
-    Parameters (all ``[4]`` except ``W [4, 4]``): ``tau_raw`` (``tau = TAU_MIN_S +
-    softplus(tau_raw)`` s), ``bias``, ``gain``, ``W``, ``y0``.  ``init`` gives the
-    thesis' all-ones start (tau = 1 s).
+    Parameters (all ``[n_outputs]`` except ``W [n_outputs, n_outputs]``; four for the finger):
+    ``tau_raw`` (``tau = TAU_MIN_S + softplus(tau_raw)`` s), ``bias``, ``gain``, ``W``, ``y0``.
+    ``init`` gives the thesis' all-ones start (tau = 1 s).
     """
 
     n_steps: int
     dt_s: float = 0.001
     max_force_n: float = C.MAX_TENDON_FORCE_N
+    n_outputs: int = 4
+    """Neurons, one per tendon (the thesis' four)."""
     name: str = "ctrnn"
 
     def init(self, key=None):
         del key  # the thesis starts from all ones
-        ones = jnp.ones(4)
+        n = self.n_outputs
+        ones = jnp.ones(n)
         return {
-            "tau_raw": jnp.full(4, _softplus_inv(1.0 - TAU_MIN_S)),
+            "tau_raw": jnp.full(n, _softplus_inv(1.0 - TAU_MIN_S)),
             "bias": ones,
             "gain": ones,
-            "W": jnp.ones((4, 4)),
+            "W": jnp.ones((n, n)),
             "y0": ones,
         }
 
     def random_init(self, key):
         """A random start: ``W ~ N(0, 1)``, ``bias, y0 ~ N(0, 1)``, ``gain ~ U(0.5, 2)``,
         ``tau`` log-uniform in 0.02 .. 1 s."""
+        n = self.n_outputs
         k = jax.random.split(key, 5)
-        tau = jnp.exp(jax.random.uniform(k[0], (4,), minval=np.log(0.02), maxval=0.0))
+        tau = jnp.exp(jax.random.uniform(k[0], (n,), minval=np.log(0.02), maxval=0.0))
         return {
             "tau_raw": jnp.log(jnp.expm1(tau - TAU_MIN_S)),
-            "bias": jax.random.normal(k[1], (4,)),
-            "gain": jax.random.uniform(k[2], (4,), minval=0.5, maxval=2.0),
-            "W": jax.random.normal(k[3], (4, 4)),
-            "y0": jax.random.normal(k[4], (4,)),
+            "bias": jax.random.normal(k[1], (n,)),
+            "gain": jax.random.uniform(k[2], (n,), minval=0.5, maxval=2.0),
+            "W": jax.random.normal(k[3], (n, n)),
+            "y0": jax.random.normal(k[4], (n,)),
         }
 
     def forces(self, params):
@@ -120,7 +126,7 @@ class SplineForces:
     ``force(t) = max_force_n * sigmoid(spline(t))``, a Catmull-Rom spline through
     ``knots_per_s`` knots per second (default 40: one every 25 ms), so it can
     produce oscillations, steps (within 25 ms) and holds.  Parameters:
-    ``logits [n_knots, 4]``; ``init`` starts every tendon at ``init_force_n``.
+    ``logits [n_knots, n_outputs]``; ``init`` starts every tendon at ``init_force_n``.
     """
 
     n_steps: int
@@ -128,7 +134,13 @@ class SplineForces:
     knots_per_s: float = 40.0
     init_force_n: float = 2.0
     max_force_n: float = C.MAX_TENDON_FORCE_N
+    n_outputs: int = 4
     name: str = "spline"
+
+    def __post_init__(self):
+        if not 0 < self.init_force_n < self.max_force_n:
+            raise ValueError(f"init_force_n must lie inside (0, max_force_n = {self.max_force_n:g}), "
+                             f"got {self.init_force_n:g}")
 
     @property
     def n_knots(self) -> int:
@@ -137,7 +149,7 @@ class SplineForces:
 
     def init(self, key=None):
         p = self.init_force_n / self.max_force_n
-        return {"logits": jnp.full((self.n_knots, 4), float(np.log(p / (1 - p))))}
+        return {"logits": jnp.full((self.n_knots, self.n_outputs), float(np.log(p / (1 - p))))}
 
     def random_init(self, key, spread: float = 1.0):
         """The constant start with ``N(0, spread^2)`` added to every knot's logit."""
@@ -149,7 +161,7 @@ class SplineForces:
         return self.max_force_n * jax.nn.sigmoid(basis @ params["logits"])
 
     def fit(self, forces_n, floor_n: float = 0.05):
-        """Params whose profile is the least-squares fit (in logit space) of ``forces_n [T, 4]``.
+        """Params whose profile is the least-squares fit (in logit space) of ``forces_n [T, n_outputs]``.
 
         Forces are clipped to ``[floor_n, max - floor_n]`` first (the sigmoid never
         reaches 0 or the maximum exactly).
@@ -175,8 +187,8 @@ class PhaseCTRNN:
         force = max_force_n * sigmoid(A2 z + c2)           (N; FS, IO, FP, ED)
 
     Every number the gradient learns is a network weight (``W [n, n]``, ``U [n, p]``,
-    ``b, h0, tau_raw [n]``, ``A1 [n_hidden, n + p]``, ``c1 [n_hidden]``, ``A2 [4, n_hidden]``,
-    ``c2 [4]``; ``tau = TAU_MIN_S + softplus(tau_raw)`` s): no per-step table.  ``init(key)``
+    ``b, h0, tau_raw [n]``, ``A1 [n_hidden, n + p]``, ``c1 [n_hidden]``, ``A2 [n_outputs, n_hidden]``,
+    ``c2 [n_outputs]``; ``tau = TAU_MIN_S + softplus(tau_raw)`` s): no per-step table.  ``init(key)``
     is a random start (scaled Gaussian weights, tau log-uniform in 0.02 .. 0.2 s, the
     forces near ``init_force_n``); ``random_init`` (the multi-start's other starts) also draws
     each tendon's starting force level.
@@ -189,7 +201,13 @@ class PhaseCTRNN:
     n_harmonics: int = 4
     init_force_n: float = 2.0
     max_force_n: float = C.MAX_TENDON_FORCE_N
+    n_outputs: int = 4
     name: str = "neural"
+
+    def __post_init__(self):
+        if not 0 < self.init_force_n < self.max_force_n:
+            raise ValueError(f"init_force_n must lie inside (0, max_force_n = {self.max_force_n:g}), "
+                             f"got {self.init_force_n:g}")
 
     @property
     def n_phase(self) -> int:
@@ -217,19 +235,23 @@ class PhaseCTRNN:
             "h0": 0.1 * jax.random.normal(k[3], (n,)),
             "A1": jax.random.normal(k[4], (h, n + p)) / np.sqrt(n + p),
             "c1": jnp.zeros(h),
-            "A2": 0.3 * jax.random.normal(k[5], (4, h)) / np.sqrt(h),
-            "c2": jnp.full(4, float(np.log(q / (1 - q)))),
+            "A2": 0.3 * jax.random.normal(k[5], (self.n_outputs, h)) / np.sqrt(h),
+            "c2": jnp.full(self.n_outputs, float(np.log(q / (1 - q)))),
         }
 
-    def random_init(self, key, force_range_n: tuple[float, float] = (1.0, 12.0)):
+    def random_init(self, key, force_range_n: tuple[float, float] | None = None):
         """A random start as :meth:`init`, but each tendon's starting force level drawn
-        log-uniformly from ``force_range_n`` (N) instead of ``init_force_n`` for all four:
-        starts that begin with different tendons dominant begin in different postures
-        (e.g. the FP ahead: the DIP flexed), so a multi-start covers more than one branch."""
+        log-uniformly from ``force_range_n`` (N; default 2.5 % to 30 % of ``max_force_n``: 1 to
+        12 N for the finger) instead of ``init_force_n`` for all of them: starts that begin with
+        different tendons dominant begin in different postures (e.g. the FP ahead: the DIP
+        flexed), so a multi-start covers more than one branch."""
         k_init, k_level = jax.random.split(key)
         params = self.init(k_init)
-        lo, hi = (np.log(f / self.max_force_n) for f in force_range_n)
-        q = jnp.exp(jax.random.uniform(k_level, (4,), minval=lo, maxval=hi))
+        fractions = (0.025, 0.3) if force_range_n is None else tuple(f / self.max_force_n for f in force_range_n)
+        if not 0 < fractions[0] <= fractions[1] < 1:
+            raise ValueError(f"force_range_n must lie inside (0, {self.max_force_n:g}) N, got {force_range_n}")
+        lo, hi = (np.log(f) for f in fractions)
+        q = jnp.exp(jax.random.uniform(k_level, (self.n_outputs,), minval=lo, maxval=hi))
         return {**params, "c2": jnp.log(q / (1 - q))}
 
     def forces(self, params):
@@ -247,15 +269,16 @@ class PhaseCTRNN:
 
 def fit_to_forces(controller, params, forces_n, steps: int = 1500, lr: float = 0.01, floor_n: float = 0.05):
     """Pretraining on a teacher: ``params`` moved by Adam so that ``controller.forces``
-    matches ``forces_n [T, 4]`` (N; e.g. the inverse-dynamics forces), in logit space (the
+    matches ``forces_n [T, n_outputs]`` (N; e.g. the inverse-dynamics forces), in logit space (the
     sigmoid's inverse, forces clipped to ``[floor_n, max - floor_n]``).  No simulation:
     a few seconds on the CPU.  Returns the fitted params."""
     import optax
 
     f = np.clip(np.asarray(forces_n, dtype=float), floor_n, controller.max_force_n - floor_n) / controller.max_force_n
     target = jnp.asarray(np.log(f / (1 - f)))
-    if target.shape != (controller.n_steps, 4):
-        raise ValueError(f"the teacher's forces must be [{controller.n_steps}, 4], got {target.shape}")
+    if target.shape != (controller.n_steps, controller.n_outputs):
+        raise ValueError(f"the teacher's forces must be [{controller.n_steps}, {controller.n_outputs}], "
+                         f"got {target.shape}")
 
     def loss(p):
         g = jnp.clip(controller.forces(p) / controller.max_force_n, 1e-9, 1 - 1e-9)
