@@ -30,7 +30,7 @@ def _scale_forces(folder, factor: float) -> None:
     path.write_text("\n".join([head, *(",".join(r) for r in rows)]) + "\n")
 
 
-@pytest.mark.parametrize("name, count", [("hand_shared_flexor_sweep", 6), ("hand_reach", 2)])
+@pytest.mark.parametrize("name, count", [("hand_shared_flexor_sweep", 6), ("hand_reach", 2), ("hand_controllers", 3)])
 def test_committed_hand_evidence_replays_and_weakened_tensions_fail(name, count, tmp_path, capsys):
     folder = DOCS / name
     rows = _rows(folder)

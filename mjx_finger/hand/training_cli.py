@@ -84,7 +84,7 @@ def _plot_starts(result: HandTrainResult, path: pathlib.Path) -> None:
     ax.set_xlabel("L-BFGS step")
     ax.set_ylabel("loss")
     ax.set_title(f"hand press, {result.problem.config.controller}: {len(result.starts)} starts")
-    if any(s["losses"] for s in result.starts):
+    if result.starts[result.best_start]["losses"]:  # the chosen start trained: its curve is labelled
         ax.legend()
     save_figure(fig, path)
 
