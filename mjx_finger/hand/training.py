@@ -52,7 +52,7 @@ from mjx_finger.hand import tasks
 from mjx_finger.hand.model import key_qpos_index
 from mjx_finger.io_utils import DEFAULT_CACHE_DIR
 from mjx_finger.sim.parallel import device_mesh, shard
-from mjx_finger.train.batched import LanePool
+from mjx_finger.train.batched import LanePool, lane_lbfgs_step
 from mjx_finger.train.lbfgs import HostLBFGS
 
 
@@ -254,15 +254,10 @@ def train_hand(config: HandTrainConfig, progress_fn: Callable[[int, int, dict], 
             for step in range(config.steps):
                 if any(x is not None for x in met):  # another start met the task: no need to go on
                     return
-                new_p, state, loss, gnorm = host.step(lambda q: vg_lane(q, weight), p, state)
-                loss, gnorm = float(loss), float(gnorm)
-                if not (math.isfinite(loss) and math.isfinite(gnorm)):
-                    failure[i] = f"non-finite {'loss' if not math.isfinite(loss) else 'gradient'} at step {step}"
+                taken = lane_lbfgs_step(host, vg_lane, weight, p, state, step, i, losses, best, failure)
+                if taken is None:
                     return
-                losses[i].append(loss)
-                if loss < best[i][0]:
-                    best[i] = (loss, p)
-                p = new_p
+                p, state, _ = taken
                 if not all(np.isfinite(x).all() for x in jax.tree_util.tree_leaves(p)):
                     failure[i] = f"non-finite parameters after step {step}"
                     return

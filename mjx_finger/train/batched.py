@@ -81,6 +81,24 @@ def record_lane_losses(loss, grad_norm, step: int, active, losses, best, failure
             best[i] = (float(loss[i]), params_of(i))
 
 
+def lane_lbfgs_step(host, vg_lane, weight, params, state, step: int, lane: int, losses, best, failure):
+    """One host L-BFGS step (:class:`mjx_finger.train.lbfgs.HostLBFGS`) of lane ``lane`` from
+    ``params``, its values and gradients ``vg_lane(params, weight)`` (a :class:`LanePool`
+    request), with the lane's bookkeeping (updated in place): the loss appended to
+    ``losses[lane]`` and, where it improves on ``best[lane] = (loss, params)``, ``best[lane]``
+    becomes ``(loss, params)``: the parameters the loss was computed at.  Returns ``(new_params,
+    state, loss)``, or None where the loss or gradient is non-finite (``failure[lane]`` says which)."""
+    new_params, state, loss, gnorm = host.step(lambda q: vg_lane(q, weight), params, state)
+    loss, gnorm = float(loss), float(gnorm)
+    if not (math.isfinite(loss) and math.isfinite(gnorm)):
+        failure[lane] = f"non-finite {'loss' if not math.isfinite(loss) else 'gradient'} at step {step}"
+        return None
+    losses[lane].append(loss)
+    if loss < best[lane][0]:
+        best[lane] = (loss, params)
+    return new_params, state, loss
+
+
 def where_lanes(keep, new_tree, old_tree):
     """``new_tree`` on the lanes where ``keep [B]`` is true, ``old_tree`` elsewhere (leading axis)."""
     keep = jnp.asarray(keep)

@@ -39,7 +39,7 @@ from mjx_finger import io_utils
 from mjx_finger.store import programs
 from mjx_finger.train import evaluate, loop, problem, run_folder
 from mjx_finger.train import step as train_step
-from mjx_finger.train.batched import LanePool, record_lane_losses, where_lanes
+from mjx_finger.train.batched import LanePool, lane_lbfgs_step, record_lane_losses, where_lanes
 
 
 def start_params(setup: problem.Setup, n_starts: int):
@@ -111,15 +111,10 @@ def _lbfgs_lanes(setup: problem.Setup, params0, mesh, bar, out_of_time):
                 stage = stage_of(step)
                 if step > 0 and stage != stage_of(step - 1):  # new objective: this lane's optimiser forgets
                     state, best[i] = host.init(p), (math.inf, p)
-                w = weights[stage]
-                new_p, state, loss, gnorm = host.step(lambda q: vg_lane(q, w), p, state)
-                loss, gnorm = float(loss), float(gnorm)
-                if not (math.isfinite(loss) and math.isfinite(gnorm)):
-                    failure[i] = f"non-finite {'loss' if not math.isfinite(loss) else 'gradient'} at step {step}"
+                taken = lane_lbfgs_step(host, vg_lane, weights[stage], p, state, step, i, losses, best, failure)
+                if taken is None:
                     return
-                losses[i].append(loss)
-                if loss < best[i][0]:
-                    best[i] = (loss, p)  # the loss belongs to the params before this update
+                new_p, state, loss = taken
                 p = last[i] = new_p
                 if stage == config.curriculum_stages - 1 and (loss <= config.tol
                                                               or loop.stalled(losses[i], config.stall_rtol)):
