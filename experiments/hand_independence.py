@@ -30,15 +30,14 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 from mjx_finger.hand import tasks  # noqa: E402
 from mjx_finger.hand.bound import juncturae_bound  # noqa: E402
-from mjx_finger.io_utils import (ResultsExistError, atomic_path, new_results_path, provenance,  # noqa: E402
-                                 refuse_overwrite, write_json)
+from mjx_finger.io_utils import (ResultsExistError, new_results_path, provenance, refuse_overwrite,  # noqa: E402
+                                 write_json, write_npz)
 
 
-def _save_ctrl(path: pathlib.Path, ctrl: np.ndarray) -> str:
+def save_ctrl(path: pathlib.Path, ctrl: np.ndarray) -> str:
+    """Write the tensions ``ctrl [T, nu]`` (N) as ``path`` (``ctrl_n``; never over a file); their sha256."""
     refuse_overwrite(path)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, ctrl_n=ctrl)
+    write_npz(path, ctrl_n=ctrl)
     return hashlib.sha256(ctrl.tobytes()).hexdigest()
 
 
@@ -83,7 +82,7 @@ def main(argv=None) -> int:
     r = tasks.optimise_press(m, tasks.PressTask(), tasks.OptimiserConfig(time_budget_s=args.task_budget_s))
     record["task"] = {"start": r.start.as_dict(), "trained": r.assessment.as_dict(), "wall_s": time.perf_counter() - t0,
                       "iterations": r.iterations, "rollouts": r.rollouts,
-                      "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_task.npz"), r.ctrl_n)}
+                      "ctrl_sha256": save_ctrl(out.with_name(out.stem + "_task.npz"), r.ctrl_n)}
     print("task: start", r.start, "\n      trained", r.assessment, f"{record['task']['wall_s']:.1f} s", flush=True)
 
     if not args.skip_sweep:
@@ -111,7 +110,7 @@ def main(argv=None) -> int:
                    "assessment": a.as_dict(), "wall_s": time.perf_counter() - t_k, "iterations": r.iterations,
                    "starts": starts}
             if a.met:
-                row["ctrl_sha256"] = _save_ctrl(out.with_name(f"{out.stem}_k{int(k)}.npz"), r.ctrl_n)
+                row["ctrl_sha256"] = save_ctrl(out.with_name(f"{out.stem}_k{int(k)}.npz"), r.ctrl_n)
                 x0 = r.x
             rows.append(row)
             if args.evidence is not None:

@@ -29,7 +29,6 @@ hand (the moved key, the shared belly and its split) replayable with plain MuJoC
 from __future__ import annotations
 
 import argparse
-import hashlib
 import pathlib
 import sys
 import time
@@ -43,19 +42,11 @@ from mjx_finger.hand import tasks  # noqa: E402
 from mjx_finger.hand.bound import shared_flexor_bound  # noqa: E402
 from mjx_finger.hand.model import finger_joints  # noqa: E402
 from mjx_finger.hand.sim import rollout_c  # noqa: E402
-from mjx_finger.io_utils import (ResultsExistError, atomic_path, new_results_path, provenance,  # noqa: E402
-                                 refuse_overwrite, write_json)
+from experiments.hand_independence import save_ctrl  # noqa: E402
+from mjx_finger.io_utils import ResultsExistError, new_results_path, provenance, refuse_overwrite, write_json  # noqa: E402
 
 FP_ARMS_M = np.array([0.022, 0.021, 0.012])
 """The FP's moment arms at MCP, PIP, DIP (m, constant: pulley-routed)."""
-
-
-def _save_ctrl(path: pathlib.Path, ctrl: np.ndarray) -> str:
-    refuse_overwrite(path)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, ctrl_n=ctrl)
-    return hashlib.sha256(ctrl.tobytes()).hexdigest()
 
 
 def reach_figures(m, qpos: np.ndarray) -> dict:
@@ -111,7 +102,7 @@ def run_reach(args, out: pathlib.Path, evidence_rows: list | None = None) -> dic
                                                         **r.start.as_dict(), **reach_figures(m, start_q)},
            "trained": {**r.assessment.as_dict(), **reach_figures(m, r.qpos)}, "wall_s": wall, "threads": args.threads,
            "iterations": r.iterations, "rollouts": r.rollouts,
-           "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach.npz"), r.ctrl_n)}
+           "ctrl_sha256": save_ctrl(out.with_name(out.stem + "_reach.npz"), r.ctrl_n)}
     print(f"reach: start {r.start}\n       trained {r.assessment} {wall:.1f} s, "
           f"max |MCP_abd| {rec['trained']['max_abs_mcp_abd_deg']:.2f} deg", flush=True)
     if evidence_rows is not None:
@@ -127,7 +118,7 @@ def run_reach(args, out: pathlib.Path, evidence_rows: list | None = None) -> dic
     rec["still"] = {"neighbour_still_deg": args.still_deg, "start": "the trained reach", "start_assessment":
                     start.start.as_dict(), "trained": {**s.assessment.as_dict(), **reach_figures(m, s.qpos)},
                     "wall_s": wall, "rounds": rounds, "iterations": iterations, "rollouts": rollouts,
-                    "ctrl_sha256": _save_ctrl(out.with_name(out.stem + "_reach_still.npz"), s.ctrl_n)}
+                    "ctrl_sha256": save_ctrl(out.with_name(out.stem + "_reach_still.npz"), s.ctrl_n)}
     print(f"reach, middle finger still: {s.assessment} {wall:.1f} s", flush=True)
     if evidence_rows is not None:
         evidence_rows.append(_reach_variant(args.evidence / "reach_still", f"reach, middle finger still "
@@ -230,7 +221,7 @@ def run_shared_flexor(args, out: pathlib.Path, evidence_rows: list | None = None
                "bound_presser_max_excursion_m": bound.presser_max_excursion_m(k), "assessment": a.as_dict(),
                **_hold_figures(m, best), "wall_s": time.perf_counter() - t_k, "attempts": attempts}
         if a.met:
-            row["ctrl_sha256"] = _save_ctrl(out.with_name(f"{out.stem}_sf{int(k)}.npz"), best.ctrl_n)
+            row["ctrl_sha256"] = save_ctrl(out.with_name(f"{out.stem}_sf{int(k)}.npz"), best.ctrl_n)
             x_prev = best.x
         rows.append(row)
         if evidence_rows is not None:

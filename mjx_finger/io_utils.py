@@ -35,6 +35,15 @@ def atomic_path(path):
         raise
 
 
+def write_npz(path, **arrays) -> None:
+    """Write ``arrays`` as one ``.npz`` (arrays only: loading runs no code), atomically."""
+    import numpy as np
+
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+
 def write_json(path, obj) -> None:
     """Write ``obj`` as pretty JSON, atomically."""
     with atomic_path(path) as tmp:

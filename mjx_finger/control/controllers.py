@@ -28,6 +28,13 @@ TAU_MIN_S = 0.01
 """Smallest CTRNN time constant (s): 10 control steps, so explicit Euler stays stable."""
 
 
+def _check_start_force(controller) -> None:
+    """A start whose sigmoid output is ``init_force_n / max_force_n`` must lie inside (0, 1)."""
+    if not 0 < controller.init_force_n < controller.max_force_n:
+        raise ValueError(f"init_force_n must lie inside (0, max_force_n = {controller.max_force_n:g}), "
+                         f"got {controller.init_force_n:g}")
+
+
 def _softplus_inv(y):
     return np.log(np.expm1(y))
 
@@ -138,9 +145,7 @@ class SplineForces:
     name: str = "spline"
 
     def __post_init__(self):
-        if not 0 < self.init_force_n < self.max_force_n:
-            raise ValueError(f"init_force_n must lie inside (0, max_force_n = {self.max_force_n:g}), "
-                             f"got {self.init_force_n:g}")
+        _check_start_force(self)
 
     @property
     def n_knots(self) -> int:
@@ -205,9 +210,7 @@ class PhaseCTRNN:
     name: str = "neural"
 
     def __post_init__(self):
-        if not 0 < self.init_force_n < self.max_force_n:
-            raise ValueError(f"init_force_n must lie inside (0, max_force_n = {self.max_force_n:g}), "
-                             f"got {self.init_force_n:g}")
+        _check_start_force(self)
 
     @property
     def n_phase(self) -> int:

@@ -224,15 +224,10 @@ def train_hand(config: HandTrainConfig, progress_fn: Callable[[int, int, dict], 
     problem = build(config)
     mesh = device_mesh(config.devices)
     K = config.starts
-    B = -(-K // mesh.size) * mesh.size
     params0 = start_params(problem)
     take = lambda tree, i: jax.tree_util.tree_map(lambda x: np.asarray(x[i]), tree)  # noqa: E731
     initial = [problem.assess(take(params0, i))[0] for i in range(K)]
     vg = jax.jit(jax.vmap(jax.value_and_grad(problem.loss)))
-
-    def place(tree):  # K lanes padded to B (copies of the last), sharded over the mesh
-        padded = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] + [x[-1:]] * (B - x.shape[0])), tree)
-        return shard(padded, mesh)[0]
 
     host = HostLBFGS(memory_size=20, linesearch="zoom", max_linesearch_steps=config.linesearch_steps)
     losses = [[] for _ in range(K)]
@@ -278,7 +273,7 @@ def train_hand(config: HandTrainConfig, progress_fn: Callable[[int, int, dict], 
             progress_fn(int(np.mean([len(x) for x in losses])), config.steps,
                         {"loss": min(b[0] for b in best), "met": sum(x is not None for x in met)})
 
-    pool = LanePool(vg, place=lambda tree: place(tree), on_round=on_round)
+    pool = LanePool(vg, place=lambda tree: shard(tree, mesh)[0], on_round=on_round)  # padded to the mesh
     pool.run([program(i) for i in range(K)], pads=[(best[i][1], 1.0) for i in range(K)])
 
     finals = []
@@ -292,7 +287,7 @@ def train_hand(config: HandTrainConfig, progress_fn: Callable[[int, int, dict], 
         chosen = max(range(K), key=lambda i: (finals[i][1].pressed and finals[i][1].neighbour_up,
                                               -finals[i][1].neighbour_max_joint_deg, finals[i][1].presser_max_depth_mm))
     params, assessment = finals[chosen]
-    _, ctrl = problem.assess(params)
+    ctrl = problem.ctrl_n(params)  # the tensions the assessment replayed
     starts = [{"start": "default" if i == 0 else f"random {i}", "losses": losses[i],
                "initial": initial[i].as_dict(), "final": finals[i][1].as_dict(),
                "met_at_step": None if met[i] is None else met[i][0], "still_stage_from_step": stage_two[i],

@@ -23,14 +23,8 @@ import sys
 import jax
 import numpy as np
 
-from mjx_finger.io_utils import atomic_path, command_line, provenance, write_json
+from mjx_finger.io_utils import command_line, provenance, write_json, write_npz
 from mjx_finger.hand.training import HandTrainConfig, HandTrainResult, train_hand
-
-
-def _save_npz(path: pathlib.Path, **arrays) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
 
 
 def write_run(out: pathlib.Path, result: HandTrainResult, command: str) -> dict:
@@ -41,9 +35,11 @@ def write_run(out: pathlib.Path, result: HandTrainResult, command: str) -> dict:
     problem, config = result.problem, result.problem.config
     m = problem.model
     names = [m.actuator(i).name for i in range(m.nu)]
-    _save_npz(out / "ctrl_n.npz", ctrl_n=result.ctrl_n, actuators=np.array(names))
-    leaves, _ = jax.tree_util.tree_flatten_with_path(result.params)
-    _save_npz(out / "params.npz", **{jax.tree_util.keystr(k).strip("[]'\""): np.asarray(v) for k, v in leaves})
+    write_npz(out / "ctrl_n.npz", ctrl_n=result.ctrl_n, actuators=np.array(names))
+    # the finger's run folder's format (mjx_finger.train.run_folder): the controller's name, its arrays by path
+    write_npz(out / "params.npz", controller=config.controller,
+              **{"/".join(str(k.key) for k in path): np.asarray(v)
+                 for path, v in jax.tree_util.tree_flatten_with_path(result.params)[0]})
     write_json(out / "config.json", dataclasses.asdict(config))
     metrics = {
         "provenance": provenance(command),
