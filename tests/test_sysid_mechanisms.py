@@ -40,7 +40,7 @@ def test_ar1_sandwich_intervals_cover_under_autocorrelated_noise_where_plain_one
     """A linear model with AR(1) noise (rho 0.9, 80 samples): per parameter, the plain s^2 (J^T J)^-1
     intervals cover far less than 95 %, the Newey-West sandwich more but not enough, the AR(1)
     sandwich with its Student-t quantile near 95 % (measured at seed 0: 0.33 / 0.51 / 0.90)."""
-    from mjx_finger.sysid.study import ar1_noise
+    from mjx_finger.sysid.bootstrap import ar1_noise
     from mjx_finger.sysid.uncertainty import Z_95, ar1_covariance, hac_covariance
 
     rng = np.random.default_rng(0)

@@ -62,6 +62,9 @@ class PolicyConfig:
       bc_steps, bc_lr, bc_batch: behaviour cloning (0 steps: none).
       steps, lr, batch, window_steps: the policy-gradient phase: Adam steps, peak learning
         rate (warm-up, cosine decay to lr/20), windows per batch, window length (steps).
+      finish_at_step: end the policy-gradient phase at this step, the learning-rate schedule
+        still the one of ``steps`` (0: at ``steps``); a stage of a recipe
+        (:mod:`mjx_finger.policy.recipe`) that ends where a longer schedule is still decaying.
       effort_weight: weight of the mean squared tension (in units of the 40 N maximum).
       damping_scale, mass_scale: domain randomisation ranges (factors on the nominal).
       common_scale_fraction: share of windows whose three damping factors are one draw
@@ -102,11 +105,14 @@ class PolicyConfig:
     checkpoint_every: int = 25
     cache_dir: str = ""
     init_policy: str = ""
+    finish_at_step: int = 0
 
     def validate(self) -> None:
         for name in ("n_train", "n_test", "hidden", "bc_batch", "batch", "window_steps", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.finish_at_step <= self.steps:
+            raise ValueError(f"--finish-at-step must be in [0, --steps {self.steps}], got {self.finish_at_step}")
         for name in ("bc_steps", "steps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {getattr(self, name)}")
@@ -127,6 +133,11 @@ class PolicyConfig:
         if self.init_policy and not pathlib.Path(self.init_policy).is_dir():
             raise ValueError(f"--init-policy {self.init_policy}: no such folder; give a policy folder "
                              "(policy.json + policy_params.npz, e.g. models/policy)")
+
+    @property
+    def last_step(self) -> int:
+        """The policy-gradient step the run ends at."""
+        return self.finish_at_step or self.steps
 
     @property
     def test_seed(self) -> int:
@@ -177,6 +188,12 @@ def load_checkpoint(out: pathlib.Path, params_template, opt_template):
 
 
 # --------------------------------------------------------------------------- training
+
+
+_NOT_IN_PROGRAM = ("out", "cache_dir", "checkpoint_every", "init_policy", "finish_at_step", "seed", "n_train",
+                   "n_test", "bc_steps", "bc_lr", "bc_batch", "posture_fraction", "damping_scale", "mass_scale",
+                   "common_scale_fraction")
+"""Configuration fields that do not shape the policy-gradient step's program (its stored trace's key)."""
 
 
 def _schedule(lr: float, steps: int):
@@ -301,16 +318,17 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
     else:  # one device: the trace is stored with the compilation cache, a resumed run skips it
         from mjx_finger.store.programs import LazyCachedJit
 
-        program = {k: v for k, v in config_json.items()
-                   if k not in ("out", "cache_dir", "checkpoint_every", "init_policy")}
+        # the step's program depends on the network, the schedule, the batch and the loss; not
+        # on the movements, the randomisation draws (made outside it), the cloning or the end step
+        program = {k: v for k, v in config_json.items() if k not in _NOT_IN_PROGRAM}
         update = LazyCachedJit(update, name="policy-update", description=program | {"jacobian_chunk": chunk},
                                cache_dir=config.cache_dir)
-    bar = tqdm(total=config.steps, initial=state["step"], disable=not progress, desc="policy/apg", unit="it")
+    bar = tqdm(total=config.last_step, initial=state["step"], disable=not progress, desc="policy/apg", unit="it")
     compile_s = None
     stopped_early = False
     t_apg = time.perf_counter()
     n_rollouts = 0
-    while state["step"] < config.steps:
+    while state["step"] < config.last_step:
         rng = np.random.default_rng([config.seed, 1, state["step"]])
         idx, start = windows(train_moves, rng, config.batch, config.window_steps, lookahead)
         batch = window_batch(train_moves, idx, start, config.window_steps, lookahead)
@@ -339,10 +357,10 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
         bar.update(1)
         if state["step"] % config.checkpoint_every == 0:
             checkpoint()
-        if state["step"] < config.steps and finish_at_budget and out_of_time():
+        if state["step"] < config.last_step and finish_at_budget and out_of_time():
             stopped_early = True
             break
-        if state["step"] < config.steps and (out_of_time() or state["step"] == stop_after_steps):
+        if state["step"] < config.last_step and (out_of_time() or state["step"] == stop_after_steps):
             bar.close()
             return interrupted()
     bar.close()
@@ -411,7 +429,8 @@ def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timi
     metrics = {
         "heldout": summary_mm(heldout), "heldout_rmse_mm": (1e3 * heldout).tolist(),
         "thesis_tasks_rmse_mm": {k: 1e3 * v for k, v in tasks.items()},
-        "bc_steps": len(state["bc_losses"]), "apg_steps": state["step"], "apg_steps_planned": config.steps,
+        "bc_steps": len(state["bc_losses"]), "apg_steps": state["step"], "apg_steps_planned": config.last_step,
+        "apg_schedule_steps": config.steps,
         "stopped_at_time_budget": stopped_at_time_budget,
         "trace_cache": trace_cache,  # the policy-gradient step: "loaded" (a stored trace), "exported", "jit"
         "final_bc_force_rmse_n": policy.max_force_n * math.sqrt(state["bc_losses"][-1]) if state["bc_losses"] else None,
@@ -436,6 +455,46 @@ def finish(config, m, policy, params, state, test_moves, out: pathlib.Path, timi
     return metrics
 
 
+def _main_recipe(args, argv: list[str], fields: set, prog: str) -> int:
+    """``policy --recipe NAME``: :func:`mjx_finger.policy.recipe.run_recipe`."""
+    import sys
+
+    from mjx_finger.io_utils import DEFAULT_CACHE_DIR
+    from mjx_finger.policy.recipe import RECIPES, run_recipe
+
+    if args.recipe not in RECIPES:
+        print(f"error: unknown --recipe {args.recipe!r}; choose one of {', '.join(RECIPES)}", file=sys.stderr)
+        return 2
+    flags = {a.split("=", 1)[0] for a in argv if a.startswith("--")}
+    clash = sorted(f for f in flags if f[2:].replace("-", "_") in fields | {"resume", "finish_at_time_budget",
+                                                                             "stop_after_steps"})
+    if clash:
+        print(f"error: --recipe sets every training option of its stages; drop {', '.join(clash)} "
+              "(the same command, run again, continues)", file=sys.stderr)
+        return 2
+    cache_dir = str(DEFAULT_CACHE_DIR) if args.cache_dir is None else args.cache_dir
+    try:
+        result = run_recipe(RECIPES[args.recipe], args.out, cache_dir=cache_dir, time_budget_s=args.time_budget_s,
+                            progress=not args.quiet, command=" ".join([prog, *argv]))
+    except (PolicyTrainingError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if not result["done"]:
+        where = "" if result["at_step"] is None else f" at {result.get('phase')} step {result['at_step']}"
+        print(f"stopped at the time budget in stage {result['stage']} ({result['name']}){where}; "
+              f"run the same command again to continue")
+        return 0
+    final = result["report"]["final"]
+    h = final["heldout"]
+    print(f"recipe {args.recipe}: {len(result['report']['stages'])} stages; held-out fingertip RMSE (seed "
+          f"{final['test_seed']}): median {h['median_mm']:.2f} mm, 90th percentile {h['p90_mm']:.2f} mm, worst "
+          f"{h['worst_mm']:.2f} mm; thesis tasks (mm): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in final["thesis_tasks_rmse_mm"].items()))
+    print(f"the policy in {args.out}/policy (params sha256 {result['report']['params_sha256'][:12]}...), "
+          f"the stages' figures in {args.out}/recipe.json")
+    return 0
+
+
 def main_policy(argv=None, prog: str = "python -m train policy") -> int:
     """The ``policy`` command."""
     import argparse
@@ -457,9 +516,10 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
         "lr": "policy-gradient peak learning rate", "effort_weight": "weight of the mean squared tension (per 40 N)",
         "posture_fraction": "share of posture-seeking movements (docs/policy.md; 0: random tensions only)",
         "common_scale_fraction": "share of windows whose joints (and phalanges) share one randomisation factor",
+        "finish_at_step": "end the policy-gradient phase at this step, the schedule still that of --steps (0: at --steps)",
     }
     for name in ("n_train", "n_test", "seed", "hidden", "bc_steps", "bc_batch", "steps", "batch", "window_steps",
-                 "checkpoint_every", "devices"):
+                 "checkpoint_every", "devices", "finish_at_step"):
         shown = 1 if getattr(defaults, name) is None else getattr(defaults, name)  # devices None = one
         ap.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(defaults, name),
                         help=f"{helps[name]} (default {shown})")
@@ -487,6 +547,10 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
                          "run continues training it) instead of a random initialisation")
     ap.add_argument("--cache-dir", default=None, help="JAX compilation cache (default: the trainer's)")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--recipe", default=None, metavar="NAME",
+                    help="run a fixed chain of trainings instead (mjx_finger.policy.recipe; 'shipped': the one "
+                         "that made models/policy, about an hour on one GPU); run the same command again to "
+                         "continue after --time-budget; its stages set every other option")
     from mjx_finger import distributed
 
     distributed.add_arguments(ap)
@@ -504,6 +568,8 @@ def main_policy(argv=None, prog: str = "python -m train policy") -> int:
 
         return run_local("policy", argv, cluster.local_processes)
     fields = {f.name for f in dataclasses.fields(PolicyConfig)} - {"cache_dir", "out"}
+    if args.recipe is not None:
+        return _main_recipe(args, argv, fields, prog)
     given = {k: tuple(v) if isinstance(v, list) else v for k, v in vars(args).items() if k in fields}  # nargs: lists
     try:
         with distributed.session(cluster) as run:

@@ -5,22 +5,26 @@ fits every model (:func:`mjx_finger.sysid.mechanisms.model_free_set`) on all rec
 each leave-one-out fold and writes the held-out path errors, the fitted values and their
 intervals (plain and autocorrelation-aware).
 
-``python -m mjx_finger.sysid.study calibrate --data FOLDER --out FILE [--model base] [--draws 100]
-[--seed 0]`` makes synthetic recordings from known parameters (the model fitted on the real
-recordings) plus AR(1) noise with each recording's real residual level and lag-1
-autocorrelation, re-identifies each from the thesis' values, and counts how often each 95 %
-interval (plain Jacobian, autocorrelation-aware sandwich) covers the true value.
+``python -m mjx_finger.sysid.study calibrate --data FOLDER --out FILE [--models base] [--draws 100]
+[--seed 0] [--bootstrap 19] [--processes 16]`` makes synthetic recordings from known parameters
+(the model fitted on the real recordings) plus AR(1) noise with each recording's real residual
+level and lag-1 autocorrelation, re-identifies each, and counts how often each 95 % interval
+(plain Jacobian, the autocorrelation-aware sandwiches and, with ``--bootstrap N``, the
+parametric bootstrap of N refits, :mod:`mjx_finger.sysid.bootstrap`) covers the true value.
+``--processes P`` spreads the draws over P processes of this host, one core each.
 """
 
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 import time
 
 import numpy as np
 
 from mjx_finger.sysid import freeset as F
+from mjx_finger.sysid.bootstrap import error_shape, interval_from_refits, refits, residual_shape, synthetic_reference
 from mjx_finger.sysid.lm import Compiled, LMConfig, compile_recordings, fit_lm
 from mjx_finger.sysid.mechanisms import STATE_DEPENDENT, model_free_set, parse_options
 from mjx_finger.sysid.uncertainty import Z_95, ar1_covariance, hac_covariance
@@ -78,58 +82,32 @@ def _problem_for(models):
     return Problem(state_mechanisms=any(o in STATE_DEPENDENT for m in models for o in m))
 
 
-def real_residual_shape(compiled: Compiled, full: np.ndarray) -> dict:
-    """Per recording: ``(sigma_m, rho1)`` of the measured points' residuals at ``full`` (per
-    coordinate RMS and lag-1 autocorrelation along the measured rows)."""
-    r = np.asarray(compiled.residual(full))
-    per = compiled.batch.tip_ref.shape[1] * 2
-    out = {}
-    for b, name in enumerate(compiled.rec_names):
-        n_b = int(compiled.batch.n_rows[b])
-        # the unit-weight residual rows carry sqrt(1 / (2 n_b)); undone here: metres
-        rv = r[b * per: b * per + 2 * n_b].reshape(n_b, 2) * np.sqrt(2 * n_b)
-        from mjx_finger.sysid.uncertainty import lag1_autocorrelation
-
-        out[name] = (float(np.sqrt(np.mean(rv ** 2))), lag1_autocorrelation(rv))
-    return out
-
-
-def ar1_noise(rng, n: int, sigma: float, rho: float) -> np.ndarray:
-    """``[n, 2]`` stationary AR(1) noise, standard deviation ``sigma`` per coordinate."""
-    e = rng.standard_normal((n, 2)) * sigma * np.sqrt(1 - rho ** 2)
-    x = np.zeros((n, 2))
-    x[0] = rng.standard_normal(2) * sigma
-    for t in range(1, n):
-        x[t] = rho * x[t - 1] + e[t]
-    return x
-
-
 def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, seed: int,
-              noise_scale: float = 1.0, log=print, on_draw=None, start: str = "truth") -> dict:
+              noise_scale: float = 1.0, log=print, on_draw=None, start: str = "truth", bootstrap: int = 0,
+              first_draw: int = 0) -> dict:
     """Coverage of the 95 % intervals over ``draws`` synthetic re-identifications (see the module);
     ``on_draw(result so far)`` after each draw.  ``start``: each re-identification starts from the
     true values (``"truth"``: the intervals of the converged estimate are tested, not the
-    optimiser's progress) or the thesis' (``"thesis"``)."""
+    optimiser's progress) or the thesis' (``"thesis"``).  ``bootstrap``: refits per draw for the
+    parametric-bootstrap interval (:mod:`mjx_finger.sysid.bootstrap`; 0: none).  Draw ``k``'s
+    noise comes from the seed ``(seed, k)``, so draws ``first_draw .. first_draw + draws - 1``
+    of one seed can be spread over several processes."""
+    import time
+
     import jax
 
     fs = model_free_set(options)
     truth = fit_lm(compiled, fs, cfg, log=lambda *_: None)
-    shape = real_residual_shape(compiled, truth["full"])
+    shape = residual_shape(compiled, truth["full"])
     sim = jax.jit(lambda v: problem.simulate_batch(F.full_dict(v), compiled.batch)[0])
     clean = np.asarray(sim(truth["full"]))
-    rng = np.random.default_rng(seed)
     x_true = truth["x"]
+    kinds = KINDS + (("boot",) if bootstrap else ())
     rows = []
-    for k in range(draws):
-        ref = np.array(compiled.batch.tip_ref)
-        for b, name in enumerate(compiled.rec_names):
-            n_b = int(compiled.batch.n_rows[b])
-            sigma, rho = shape[name]
-            # noise on the simulated path, in the measured order (sorted by x, as the recordings)
-            path = clean[b, :n_b]
-            order = np.argsort(path[:, 0])
-            ref[b, :n_b] = path[order] + ar1_noise(rng, n_b, noise_scale * sigma, rho)
-        c = compiled.with_reference(ref)
+    for k in range(first_draw, first_draw + draws):
+        t0 = time.time()
+        rng = np.random.default_rng([seed, k])
+        c = compiled.with_reference(synthetic_reference(compiled, clean, shape, rng, noise_scale))
         res = fit_lm(c, fs, cfg, log=lambda *_: None, start_full=truth["full"] if start == "truth" else None)
         cov = covariances(c, res)
         row = {"draw": k, "x": res["x"].tolist(), "lm_iterations": res["iterations"], "start": start}
@@ -139,19 +117,30 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
             row[f"{kind}_std"] = sd.tolist()
             row[f"{kind}_quantile"] = q
             row[f"{kind}_covers"] = (np.abs(res["x"] - x_true) <= q * sd).tolist()
+        if bootstrap:
+            xs = refits(c, fs, cfg, res, error_shape(c, res, cov["ar1_info"]), sim, bootstrap,
+                        np.random.default_rng([seed, k, 1]))
+            iv = interval_from_refits(res["x"], xs)
+            row.update(boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(), boot_quantile=iv["quantile"],
+                       boot_refits=bootstrap,
+                       boot_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
+        row["wall_s"] = time.time() - t0
         rows.append(row)
         if on_draw is not None:
-            on_draw(_summary(fs, x_true, shape, noise_scale, seed, rows))
-        log(f"    draw {k}: " + ", ".join(f"{kind} {np.mean(row[kind + '_covers']):.2f}" for kind in KINDS)
-            + f" ({res['wall_s']:.0f} s)")
-    return _summary(fs, x_true, shape, noise_scale, seed, rows)
+            on_draw(_summary(fs, x_true, shape, noise_scale, seed, rows, kinds))
+        log(f"    draw {k}: " + ", ".join(f"{kind} {np.mean(row[kind + '_covers']):.2f}" for kind in kinds)
+            + f" ({row['wall_s']:.0f} s)")
+    return _summary(fs, x_true, shape, noise_scale, seed, rows, kinds)
 
 
-def _summary(fs, x_true, shape, noise_scale, seed, rows) -> dict:
-    cover = {kind: np.mean([r[f"{kind}_covers"] for r in rows], axis=0).tolist() for kind in KINDS}
+def _coverage(rows, kinds) -> dict:
+    cover = {kind: np.mean([r[f"{kind}_covers"] for r in rows], axis=0).tolist() for kind in kinds}
+    return {"coverage": cover, "mean_coverage": {k: float(np.mean(v)) for k, v in cover.items()}}
+
+
+def _summary(fs, x_true, shape, noise_scale, seed, rows, kinds=KINDS) -> dict:
     return {"model": fs.name, "labels": fs.labels(), "x_true": np.asarray(x_true).tolist(), "residual_shape": shape,
-            "noise_scale": noise_scale, "seed": seed, "draws": rows, "coverage": cover,
-            "mean_coverage": {k: float(np.mean(v)) for k, v in cover.items()}}
+            "noise_scale": noise_scale, "seed": seed, "draws": rows, **_coverage(rows, kinds)}
 
 
 def main(argv=None, prog: str = "python -m mjx_finger.sysid.study") -> int:
@@ -170,9 +159,24 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.study") -> int:
     ap.add_argument("--noise-scale", type=float, default=1.0)
     ap.add_argument("--start", choices=("truth", "thesis"), default="truth",
                     help="calibrate: where each re-identification starts")
+    ap.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                    help="calibrate: N parametric-bootstrap refits per draw (0: none)")
+    ap.add_argument("--processes", type=int, default=1, help="calibrate: spread the draws over this many "
+                    "processes of this host, one core each")
+    ap.add_argument("--first-draw", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--pin-cpu", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--n-sub", type=int, default=LMConfig.n_sub, help="simulation steps per data row")
     ap.add_argument("--cache-dir", default=str(DEFAULT_CACHE_DIR))
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = ap.parse_args(argv)
+    if args.bootstrap == 1 or args.bootstrap < 0 or args.processes < 1 or args.draws < 1:
+        ap.error("--bootstrap must be 0 or >= 2, --processes and --draws >= 1")
+    if args.pin_cpu is not None:
+        import os
+
+        os.sched_setaffinity(0, {args.pin_cpu})
+    if args.what == "calibrate" and args.processes > 1:
+        return _calibrate_in_processes(argv, args, prog)
     try:
         models = [parse_options(m) for m in args.models.split(",") if m]
     except F.SysidError as err:
@@ -191,7 +195,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.study") -> int:
     compiled = compile_recordings(problem, recs, ipj, cfg)
     compiled.residual(F.thesis_in_box())
     refuse_overwrite(args.out)
-    out = {"meta": provenance(" ".join(["python -m mjx_finger.sysid.study"] + list(sys.argv[1:] if argv is None else argv))),
+    out = {"meta": provenance(" ".join(["python -m mjx_finger.sysid.study"] + argv)),
            "config": {**cfg.__dict__, "loo_iters": args.loo_iters}, "compile_s": time.time() - t0}
     if args.what == "mechanisms":
         out["models"] = [study_model(compiled, m, cfg, args.loo_iters) for m in models]
@@ -202,10 +206,76 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.study") -> int:
             write_json(args.out + ".partial", {**out, "calibration": [res]})
 
         out["calibration"] = [calibrate(compiled, problem, m, cfg_re, args.draws, args.seed, args.noise_scale,
-                                        on_draw=partial, start=args.start) for m in models]
+                                        on_draw=partial, start=args.start, bootstrap=args.bootstrap,
+                                        first_draw=args.first_draw) for m in models]
     out["wall_s"] = time.time() - t0
     write_json(args.out, out)
+    pathlib.Path(args.out + ".partial").unlink(missing_ok=True)
     print(f"wrote {args.out} ({out['wall_s']:.0f} s)")
+    return 0
+
+
+def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
+    """``calibrate --processes P``: P child processes (one core each, draws split in contiguous
+    blocks), their rows merged into one results file in draw order."""
+    import os
+    import subprocess
+    import tempfile
+
+    from mjx_finger.io_utils import provenance, refuse_overwrite, write_json
+
+    refuse_overwrite(args.out)
+    p = min(args.processes, args.draws)
+    cpus = sorted(os.sched_getaffinity(0))
+    bounds = np.linspace(0, args.draws, p + 1).astype(int)
+    t0 = time.time()
+    drop = {"--processes", "--out", "--draws", "--first-draw", "--pin-cpu"}
+    base, skip = [], False
+    for a in argv:  # the parent's options, less the ones each child gets its own of
+        if skip:
+            skip = False
+            continue
+        name = a.split("=", 1)[0]
+        if name in drop:
+            skip = "=" not in a
+            continue
+        base.append(a)
+    with tempfile.TemporaryDirectory(dir=str(pathlib.Path(args.out).resolve().parent)) as tmp:
+        parts, procs = [], []
+        for i in range(p):
+            part = str(pathlib.Path(tmp) / f"part{i}.json")
+            cmd = [sys.executable, "-m", "mjx_finger.sysid.study", *base, "--out", part,
+                   "--first-draw", str(args.first_draw + bounds[i]), "--draws", str(bounds[i + 1] - bounds[i]),
+                   "--pin-cpu", str(cpus[i % len(cpus)])]
+            env = dict(os.environ, PYTHONUNBUFFERED="1", XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
+                                              " intra_op_parallelism_threads=1").strip())
+            log = open(pathlib.Path(tmp) / f"part{i}.log", "w")
+            procs.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), log))
+            parts.append(part)
+        failed = []
+        for i, (proc, log) in enumerate(procs):
+            proc.wait()
+            log.close()
+            if proc.returncode != 0:
+                tail = (pathlib.Path(tmp) / f"part{i}.log").read_text().strip().splitlines()[-1:]
+                failed.append(f"process {i} (exit {proc.returncode}): {tail[0] if tail else ''}")
+        if failed:
+            print("error: " + "; ".join(failed), file=sys.stderr)
+            return 2
+        import json
+
+        results = [json.loads(pathlib.Path(f).read_text()) for f in parts]
+    merged = []
+    for m, first in enumerate(results[0]["calibration"]):
+        rows = [r for res in results for r in res["calibration"][m]["draws"]]
+        kinds = tuple(k for k in KINDS + ("boot",) if f"{k}_covers" in rows[0])
+        merged.append({**first, **_coverage(rows, kinds), "draws": rows})
+    out = {"meta": provenance(" ".join([prog] + argv)), "config": results[0]["config"],
+           "processes": p, "compile_s": max(r["compile_s"] for r in results), "calibration": merged,
+           "wall_s": time.time() - t0}
+    write_json(args.out, out)
+    print(f"wrote {args.out} ({out['wall_s']:.0f} s, {p} processes): " + "; ".join(
+        f"{c['model']} " + ", ".join(f"{k} {v:.3f}" for k, v in c["mean_coverage"].items()) for c in merged))
     return 0
 
 
