@@ -10,7 +10,7 @@ import sys
 
 COMMANDS = {
     "train": ("mjx_finger.train.__main__", "train tendon forces (or a controller) for a movement"),
-    "policy": ("mjx_finger.policy.training:main_policy", "train the closed-loop tracking policy on random movements"),
+    "policy": ("mjx_finger.policy.training_cli:main_policy", "train the closed-loop tracking policy on random movements"),
     "track": ("mjx_finger.policy.track", "track a fingertip or joint-angle path with the (shipped) policy"),
     "hand-press": ("mjx_finger.hand.training_cli", "the hand: press one key, keep the neighbour's up "
                                                       "(the trainer's controllers, several starts)"),

@@ -70,7 +70,7 @@ def test_flags_and_environment_and_their_errors():
 
 
 def test_bad_flags_are_one_line_errors_before_anything_runs(tmp_path, capsys):
-    from mjx_finger.policy.training import main_policy
+    from mjx_finger.policy.training_cli import main_policy
     from mjx_finger.surgery.study import main as study_main
 
     assert main_policy(["--out", str(tmp_path / "p"), "--coordinator", "h:x"]) == 2

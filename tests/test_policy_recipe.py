@@ -95,7 +95,7 @@ def test_a_recipe_runs_in_pieces_continues_by_the_same_call_and_records_its_stag
 
 
 def test_the_recipe_command_refuses_options_its_stages_set(tmp_path, capsys):
-    from mjx_finger.policy.training import main_policy
+    from mjx_finger.policy.training_cli import main_policy
 
     assert main_policy(["--recipe", "shipped", "--out", str(tmp_path / "r"), "--steps", "5"]) == 2
     assert "drop --steps" in capsys.readouterr().err
