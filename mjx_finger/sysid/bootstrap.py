@@ -6,10 +6,9 @@ about one standard deviation and spread two to three times wider than the sandwi
 parametric bootstrap sees both, at the price of refits:
 
 1. simulate the fitted model's paths (:func:`synthetic_reference`: in the recordings' order,
-   sorted by x) and add AR(1) noise with each recording's error level and lag-1
-   autocorrelation as the AR(1) sandwich estimates them (:func:`error_shape`: the residuals'
-   level and correlation, corrected for what the fit itself absorbed; the fitted residuals
-   alone would make the refits' noise too weak and too short-lived);
+   sorted by x) and add AR(1) noise whose refits leave residuals shaped like the fit's
+   (:func:`matched_noise`: the residuals show about half the noise behind them, so noise of
+   their own level would make the refits' spread too narrow);
 2. refit each of ``n`` such recordings from the fit, with the same LM configuration;
 3. the interval of each value: the bias-corrected centre ``2 x - mean(x*)`` plus or minus
    Student's ``t(0.975, n - 1)`` times the refits' standard deviation (:func:`interval_from_refits`).
@@ -39,21 +38,25 @@ def residual_shape(compiled: Compiled, full: np.ndarray) -> dict:
     return out
 
 
-def error_shape(compiled: Compiled, fit: dict, ar1_info: dict) -> dict:
-    """Per recording: ``(sigma_m, rho)`` of the errors behind ``fit``'s residuals, from the AR(1)
-    sandwich's estimate (``ar1_info``: :func:`mjx_finger.sysid.uncertainty.ar1_covariance`'s info on
-    ``compiled.series()``): the measured residual level (:func:`residual_shape`) times that
-    series' ``sigma`` over its residuals' RMS, and its corrected ``rho``."""
-    measured = residual_shape(compiled, fit["full"])
-    series = compiled.series()  # recording b's first path half is series b
-    r = np.asarray(fit["residual"], dtype=np.float64)
-    out = {}
-    for b, name in enumerate(compiled.rec_names):
-        info = ar1_info["series"][b]
-        rms = float(np.sqrt(np.mean(r[series[b]] ** 2)))
-        factor = info["sigma"] / rms if rms > 0 else 1.0
-        out[name] = (measured[name][0] * factor, float(info["rho"]))
-    return out
+def matched_noise(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, clean: np.ndarray, rng,
+                  rounds: int = 3) -> dict:
+    """Per recording: ``(sigma_m, rho)`` of the AR(1) noise whose refit leaves residuals shaped like
+    ``fit``'s (:func:`residual_shape`).
+
+    The residuals show less than the noise behind them: the time-free path error sees only the
+    noise across the path, and the fit absorbs the slow part of it.  So the generator starts at
+    the residuals' shape and, ``rounds`` times, refits one synthetic recording from ``fit`` and
+    scales each recording's ``sigma`` by observed / refitted residual level and moves its ``rho``
+    by their difference."""
+    target = residual_shape(compiled, fit["full"])
+    gen = dict(target)
+    for _ in range(rounds):
+        c = compiled.with_reference(synthetic_reference(compiled, clean, gen, rng))
+        seen = residual_shape(c, fit_lm(c, fs, cfg, log=lambda *_: None, start_full=fit["full"])["full"])
+        gen = {name: (sigma * target[name][0] / max(seen[name][0], 1e-12),
+                      float(np.clip(rho + target[name][1] - seen[name][1], 0.0, 0.995)))
+               for name, (sigma, rho) in gen.items()}
+    return gen
 
 
 def ar1_noise(rng, n: int, sigma: float, rho: float) -> np.ndarray:
@@ -80,17 +83,18 @@ def synthetic_reference(compiled: Compiled, clean: np.ndarray, shape: dict, rng,
     return ref
 
 
-def refits(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, shape: dict, simulate, n: int,
-           rng) -> np.ndarray:
-    """``[n, fs.size]`` free values refitted on ``n`` recordings simulated from ``fit`` (a
-    :func:`~mjx_finger.sysid.lm.fit_lm` result on ``compiled``) with noise of ``shape``
-    (:func:`error_shape`); ``simulate(full) -> [B, Nmax, 2]`` the model's paths."""
+def refits(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, simulate, n: int, rng) -> tuple[np.ndarray, dict]:
+    """``(x [n, fs.size], noise)``: the free values refitted on ``n`` recordings simulated from
+    ``fit`` (a :func:`~mjx_finger.sysid.lm.fit_lm` result on ``compiled``) with the noise of
+    :func:`matched_noise` (returned: ``{recording: (sigma_m, rho)}``); ``simulate(full) ->
+    [B, Nmax, 2]`` the model's paths."""
     clean = np.asarray(simulate(fit["full"]))
+    shape = matched_noise(compiled, fs, cfg, fit, clean, rng)
     out = np.empty((n, fs.size))
     for k in range(n):
         c = compiled.with_reference(synthetic_reference(compiled, clean, shape, rng))
         out[k] = fit_lm(c, fs, cfg, log=lambda *_: None, start_full=fit["full"])["x"]
-    return out
+    return out, shape
 
 
 def interval_from_refits(x: np.ndarray, x_refits: np.ndarray, level: float = 0.95) -> dict:

@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from mjx_finger.sysid import freeset as F
-from mjx_finger.sysid.bootstrap import error_shape, interval_from_refits, refits, residual_shape, synthetic_reference
+from mjx_finger.sysid.bootstrap import interval_from_refits, refits, residual_shape, synthetic_reference
 from mjx_finger.sysid.lm import Compiled, LMConfig, compile_recordings, fit_lm
 from mjx_finger.sysid.mechanisms import STATE_DEPENDENT, model_free_set, parse_options
 from mjx_finger.sysid.uncertainty import Z_95, ar1_covariance, hac_covariance
@@ -118,10 +118,9 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
             row[f"{kind}_quantile"] = q
             row[f"{kind}_covers"] = (np.abs(res["x"] - x_true) <= q * sd).tolist()
         if bootstrap:
-            xs = refits(c, fs, cfg, res, error_shape(c, res, cov["ar1_info"]), sim, bootstrap,
-                        np.random.default_rng([seed, k, 1]))
+            xs, noise = refits(c, fs, cfg, res, sim, bootstrap, np.random.default_rng([seed, k, 1]))
             iv = interval_from_refits(res["x"], xs)
-            row.update(boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(), boot_quantile=iv["quantile"],
+            row.update(boot_noise=noise, boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(), boot_quantile=iv["quantile"],
                        boot_refits=bootstrap,
                        boot_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
         row["wall_s"] = time.time() - t0
