@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import pathlib
 
@@ -90,6 +91,11 @@ def test_a_recipe_runs_in_pieces_continues_by_the_same_call_and_records_its_stag
     assert report["recipe"]["name"] == "tiny" and [s["name"] for s in report["stages"]] == ["first", "second"]
     assert set(report["provenance"]) >= {"commit", "dirty", "machine", "command"}
     assert report["provenance"]["command"] == "test"
+    calls = report["calls"]  # what each call ran, with its commit
+    assert len(calls) == 2 and calls[0]["stages"][0]["name"] == "first" and calls[0]["stages"][0]["from"] is None
+    assert calls[1]["stages"] == [{"stage": 2, "name": "second", "from": None, "device": calls[1]["stages"][0]["device"],
+                                   "to": {"phase": "apg", "step": 2, "bc_steps": 0}}]
+    assert all("commit" in c["provenance"] for c in calls)
     on_disk = json.loads((out / "recipe.json").read_text())
     assert on_disk["params_sha256"] == sha256_file(out / "policy" / "policy_params.npz")
 
@@ -109,3 +115,32 @@ def test_finish_at_step_outside_the_schedule_is_refused(finish):
 
     with pytest.raises(ValueError, match="--finish-at-step must be in"):
         PolicyConfig(out="", steps=4, finish_at_step=finish).validate()
+
+
+def test_the_committed_run_of_the_shipped_recipe_is_its_first_stages_and_can_be_continued():
+    """``experiments/results/policy_recipe_shipped``: the stages run so far (GPU calls), each stage
+    folder with the configuration its recipe stage gives, its weights tied to its policy.json,
+    and each stage started from the last one's policy."""
+    from mjx_finger.policy.network import load_policy
+    from mjx_finger.policy.recipe import SHIPPED, stage_folder
+
+    run = ROOT / "experiments" / "results" / "policy_recipe_shipped"
+    done = sorted(p.name for p in run.iterdir() if p.is_dir())
+    assert done and done == [stage_folder(run, k, s).name for k, s in enumerate(SHIPPED.stages[:len(done)])]
+    previous_meta = None
+    for k, name in enumerate(done):
+        stage = SHIPPED.stages[k]
+        config = json.loads((run / name / "config.json").read_text())
+        want = json.loads(json.dumps(dataclasses.asdict(stage.config("x", "", ""))))
+        for field in ("out", "init_policy", "cache_dir"):
+            config.pop(field), want.pop(field)
+        assert config == want, name
+        metrics = json.loads((run / name / "metrics.json").read_text())
+        assert metrics["apg_steps"] == (dict(stage.options).get("finish_at_step") or dict(stage.options)["steps"])
+        _, _, meta = load_policy(run / name / "policy")  # refuses weights other than policy.json's
+        assert meta.get("started_from") == previous_meta, name
+        previous_meta = meta
+    calls = json.loads((run / "calls.json").read_text())
+    ended = {(p["stage"], p["to"]["step"]) for c in calls for p in c["stages"] if p.get("to")}
+    for k, name in enumerate(done):
+        assert (k + 1, json.loads((run / name / "metrics.json").read_text())["apg_steps"]) in ended

@@ -10,9 +10,10 @@ own initialisation).  :func:`run_recipe` runs the stages in order into ``DIR/NN-
   ``min_stage_start_s`` left), so the same command, run again, continues: pieces of a capped
   GPU call each.
 
-At the end ``DIR/policy/`` holds the last stage's weights and a ``policy.json`` that records the
-recipe, every stage's figures, the commit and machine (:func:`mjx_finger.io_utils.provenance`)
-and the weights' sha256; ``DIR/recipe.json`` the same report.
+Each call appends to ``DIR/calls.json`` what it ran (stages, the steps each ended at) with its
+command, commit and machine (:func:`mjx_finger.io_utils.provenance`).  At the end
+``DIR/policy/`` holds the last stage's weights and a ``policy.json`` that records the recipe,
+every stage's figures, the calls and the weights' sha256; ``DIR/recipe.json`` the same report.
 
 :data:`SHIPPED` is the chain that made ``models/policy`` (its ``policy.json`` records every
 stage as ``meta.started_from``): the wall-clock stops of the original GPU calls are here fixed
@@ -96,6 +97,27 @@ def _stage_report(index: int, stage: Stage, folder: pathlib.Path) -> dict:
             "device": m.get("device"), "backend": m.get("backend")}
 
 
+CALLS = "calls.json"
+
+
+def _state_step(folder: pathlib.Path) -> dict | None:
+    path = folder / CHECKPOINT_STATE
+    if not path.is_file():
+        return None
+    state = json.loads(path.read_text())["state"]["state"]  # the checkpoint's tree: {params, opt_state, state}
+    return {"phase": state["phase"], "step": state["step"], "bc_steps": len(state["bc_losses"])}
+
+
+def _record_call(out: pathlib.Path, entry: dict) -> list:
+    from mjx_finger.io_utils import write_json
+
+    path = out / CALLS
+    calls = json.loads(path.read_text()) if path.is_file() else []
+    calls.append(entry)
+    write_json(path, calls)
+    return calls
+
+
 def run_recipe(recipe: Recipe, out, *, cache_dir: str = "", time_budget_s: float | None = None,
                min_stage_start_s: float = 180.0, progress: bool = True, command: str | None = None,
                log=print) -> dict:
@@ -107,6 +129,7 @@ def run_recipe(recipe: Recipe, out, *, cache_dir: str = "", time_budget_s: float
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    call = {"provenance": provenance(command), "stages": []}
     previous = ""
     reports = []
     for k, stage in enumerate(recipe.stages):
@@ -115,18 +138,25 @@ def run_recipe(recipe: Recipe, out, *, cache_dir: str = "", time_budget_s: float
             left = None if time_budget_s is None else time_budget_s - (time.perf_counter() - t0)
             resume = (folder / CHECKPOINT_STATE).is_file()
             if left is not None and left < min_stage_start_s:  # its movements alone take a minute or two
+                _record_call(out, call | {"wall_s": time.perf_counter() - t0})
                 return {"done": False, "stage": k + 1, "name": stage.name, "at_step": None}
             log(f"stage {k + 1}/{len(recipe.stages)} {stage.name}" + (" (resumed)" if resume else ""))
+            piece = {"stage": k + 1, "name": stage.name, "from": _state_step(folder)}
+            call["stages"].append(piece)
             metrics = train_policy(stage.config(str(folder), previous, cache_dir), resume=resume, progress=progress,
                                    time_budget_s=left)
+            piece["to"] = _state_step(folder)
             if "interrupted_at_step" in metrics:
+                _record_call(out, call | {"wall_s": time.perf_counter() - t0})
                 return {"done": False, "stage": k + 1, "name": stage.name, "at_step": metrics["interrupted_at_step"],
                         "phase": metrics["phase"]}
+            piece["device"] = metrics.get("device")
         reports.append(_stage_report(k, stage, folder))
         previous = str(folder / "policy")
+    calls = _record_call(out, call | {"wall_s": time.perf_counter() - t0})
     policy, params, meta = load_policy(previous)
-    report = {"recipe": recipe.to_json(), "stages": reports, "final": reports[-1],
-              "provenance": provenance(command)}
+    report = {"recipe": recipe.to_json(), "stages": reports, "final": reports[-1], "calls": calls,
+              "provenance": call["provenance"]}
     save_policy(out / "policy", policy, params, meta={**meta, "recipe": report})
     report["params_sha256"] = sha256_file(out / "policy" / "policy_params.npz")
     write_json(out / "recipe.json", report)
