@@ -94,3 +94,27 @@ def test_band_counts_points_inside():
                       n_clipped=0)
     assert band([m, m], far, mean, 0.001)["path_band_coverage"] < 0.05
     assert band([m, m], far, mean, 0.02)["path_band_coverage"] > 0.95
+
+
+def test_the_bootstrap_interval_is_the_bias_corrected_centre_plus_minus_t_times_the_refits_spread():
+    from scipy.stats import t as student_t
+
+    from mjx_finger.sysid.bootstrap import interval_from_refits
+
+    x = np.array([1.0, 5.0])
+    refits = np.array([[1.2, 5.0], [1.4, 4.0], [1.0, 6.0], [1.2, 5.0]])  # mean (1.2, 5.0)
+    iv = interval_from_refits(x, refits)
+    np.testing.assert_allclose(iv["centre"], [0.8, 5.0])  # 2 x - mean: the refits' bias removed
+    np.testing.assert_allclose(iv["std"], refits.std(axis=0, ddof=1))
+    assert iv["quantile"] == pytest.approx(student_t.ppf(0.975, 3))
+    np.testing.assert_allclose(iv["hi"] - iv["lo"], 2 * iv["quantile"] * iv["std"])
+    with pytest.raises(ValueError, match="at least 2 refits"):
+        interval_from_refits(x, refits[:1])
+
+
+def test_the_calibration_command_refuses_a_one_refit_bootstrap(capsys):
+    from mjx_finger.sysid.study import main
+
+    with pytest.raises(SystemExit):
+        main(["calibrate", "--data", "x", "--out", "y", "--bootstrap", "1"])
+    assert "--bootstrap must be 0 or >= 2" in capsys.readouterr().err

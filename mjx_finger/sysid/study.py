@@ -224,6 +224,7 @@ def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
     from mjx_finger.io_utils import provenance, refuse_overwrite, write_json
 
     refuse_overwrite(args.out)
+    meta = provenance(" ".join([prog] + argv))  # the tree the children run, not the one at the end
     p = min(args.processes, args.draws)
     cpus = sorted(os.sched_getaffinity(0))
     bounds = np.linspace(0, args.draws, p + 1).astype(int)
@@ -269,7 +270,7 @@ def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
         rows = [r for res in results for r in res["calibration"][m]["draws"]]
         kinds = tuple(k for k in KINDS + ("boot",) if f"{k}_covers" in rows[0])
         merged.append({**first, **_coverage(rows, kinds), "draws": rows})
-    out = {"meta": provenance(" ".join([prog] + argv)), "config": results[0]["config"],
+    out = {"meta": meta, "config": results[0]["config"],
            "processes": p, "compile_s": max(r["compile_s"] for r in results), "calibration": merged,
            "wall_s": time.time() - t0}
     write_json(args.out, out)
