@@ -68,6 +68,7 @@ def test_report_on_renamed_recordings(tmp_path, capsys):
     rep = json.loads((out / "report.json").read_text())
     labels = F.CANDIDATES["a_shared_joint"].labels()
     assert rep["recordings"] == ["alpha_run", "beta-2"] and rep["ipj"] is False and rep["loo"] is True
+    assert {"commit", "dirty", "machine", "versions"} <= set(rep["provenance"])  # how the file was made
     for name in rep["recordings"]:
         assert f"| {name} |" in md
     for label in labels:

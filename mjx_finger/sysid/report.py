@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from mjx_finger.io_utils import DEFAULT_CACHE_DIR
+from mjx_finger.io_utils import DEFAULT_CACHE_DIR, provenance
 from mjx_finger.sysid import freeset as F
 from mjx_finger.sysid.lm import REC_NORMS, LMConfig
 
@@ -184,6 +184,7 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
     options = parse_options(mechanisms)
     fs = model_free_set(options, base=F.CANDIDATES[free_set])
     t0 = time.time()
+    record = provenance(command)  # commit, dirty flag, machine, versions: of the tree this run starts from
     names = D.discover_recordings(data)
     recs = D.load_recordings(data, names)
     ipj = D.load_ipj_coupling(data / "IPJ_coupling") if (data / "IPJ_coupling").is_dir() else None
@@ -275,7 +276,7 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
     plot_objective_histories({k: ([h["iter"] for h in v], [h["objective"] for h in v]) for k, v in histories.items()},
                              out / "loss.png", xlabel="LM iteration", ylabel="objective 0.5 sum r^2",
                              title="Levenberg-Marquardt objective")
-    rep = {"command": command, "data": str(data), "recordings": names, "rows": {n: recs[n].n for n in names},
+    rep = {"command": command, "provenance": record, "data": str(data), "recordings": names, "rows": {n: recs[n].n for n in names},
            "ipj": ipj is not None, "loo": loo, "free_set_doc": fs.doc, "model": model_name(options),
            "band": {"samples": band_samples, "discrepancy_m": disc, "discrepancy_source": source,
                     "coverage": {n: bands[n]["path_band_coverage"] for n in names},
