@@ -120,8 +120,8 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
         if bootstrap:
             xs, noise = refits(c, fs, cfg, res, sim, bootstrap, np.random.default_rng([seed, k, 1]))
             iv = interval_from_refits(res["x"], xs)
-            row.update(boot_noise=noise, boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(), boot_quantile=iv["quantile"],
-                       boot_refits=bootstrap,
+            row.update(boot_noise=noise, boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(),
+                       boot_quantile=iv["quantile"], boot_refits=bootstrap,
                        boot_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
         row["wall_s"] = time.time() - t0
         rows.append(row)
@@ -222,6 +222,7 @@ def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
     import tempfile
 
     from mjx_finger.io_utils import provenance, refuse_overwrite, write_json
+    from mjx_finger.local_cluster import strip_flag
 
     refuse_overwrite(args.out)
     meta = provenance(" ".join([prog] + argv))  # the tree the children run, not the one at the end
@@ -229,17 +230,9 @@ def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
     cpus = sorted(os.sched_getaffinity(0))
     bounds = np.linspace(0, args.draws, p + 1).astype(int)
     t0 = time.time()
-    drop = {"--processes", "--out", "--draws", "--first-draw", "--pin-cpu"}
-    base, skip = [], False
-    for a in argv:  # the parent's options, less the ones each child gets its own of
-        if skip:
-            skip = False
-            continue
-        name = a.split("=", 1)[0]
-        if name in drop:
-            skip = "=" not in a
-            continue
-        base.append(a)
+    base = argv  # the parent's options, less the ones each child gets its own of
+    for flag in ("--processes", "--out", "--draws", "--first-draw", "--pin-cpu"):
+        base = strip_flag(base, flag)
     with tempfile.TemporaryDirectory(dir=str(pathlib.Path(args.out).resolve().parent)) as tmp:
         parts, procs = [], []
         for i in range(p):
@@ -247,8 +240,8 @@ def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
             cmd = [sys.executable, "-m", "mjx_finger.sysid.study", *base, "--out", part,
                    "--first-draw", str(args.first_draw + bounds[i]), "--draws", str(bounds[i + 1] - bounds[i]),
                    "--pin-cpu", str(cpus[i % len(cpus)])]
-            env = dict(os.environ, PYTHONUNBUFFERED="1", XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
-                                              " intra_op_parallelism_threads=1").strip())
+            one_thread = " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+            env = dict(os.environ, PYTHONUNBUFFERED="1", XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + one_thread).strip())
             log = open(pathlib.Path(tmp) / f"part{i}.log", "w")
             procs.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), log))
             parts.append(part)
