@@ -6,10 +6,12 @@ one per core.  Each of ``--processes`` workers builds its own peer, computes one
 gradient (the controller's small JAX programs compile), waits for the others, then times
 ``--calls`` gradients; the throughput is the sum of the workers' calls per second.  Optionally
 the batched MJX gradient on this host's accelerator in the same results file
-(``--mjx-sizes``; the trainer's gradient rule, ``jacobian``, as ``bench.forward_rollout --grad --grad-variant jacobian``).
+(``--mjx-sizes``), for each of ``--mjx-variants`` (``sim.rollout``'s gradient rules as
+``bench.forward_rollout --grad --grad-variant V`` names them: ``jacobian``, the trainer's default,
+and ``rollout_remat``, reverse mode recomputing each step).
 
     python -m bench.c_peer_all_cores [--processes N] [--calls 5] [--fixed-tendons]
-        [--mjx-sizes 8192,32768] [--out FILE.json]
+        [--mjx-sizes 8192,32768] [--mjx-variants jacobian,rollout_remat] [--out FILE.json]
 
 Writes ``bench/results/c_peer_all_cores-<UTC>.json`` (a new file each run) unless ``--out``.
 """
@@ -59,11 +61,11 @@ def c_peer_throughput(processes: int, calls: int, fixed_tendons: bool) -> dict:
             "slowest_wall_s": max(r["wall_s"] for r in rows), "loss": rows[0]["loss"]}
 
 
-def mjx_throughput(sizes, repeats: int, fixed_tendons: bool) -> dict:
-    """The trainer's batched MJX gradient (the ``jacobian`` rule) at ``sizes``."""
+def mjx_throughput(sizes, repeats: int, fixed_tendons: bool, variant: str = "jacobian") -> dict:
+    """The batched MJX gradient of the same problem under the rule ``variant`` at ``sizes``."""
     from bench.forward_rollout import section_mjx_grad
 
-    return section_mjx_grad(sizes, repeats, 600.0, variant="jacobian", fixed_tendons=fixed_tendons)
+    return section_mjx_grad(sizes, repeats, 600.0, variant=variant, fixed_tendons=fixed_tendons)
 
 
 def main(argv=None) -> None:
@@ -75,6 +77,8 @@ def main(argv=None) -> None:
     ap.add_argument("--calls", type=int, default=5)
     ap.add_argument("--fixed-tendons", action="store_true")
     ap.add_argument("--mjx-sizes", default="", help="also the batched MJX gradient at these batch sizes")
+    ap.add_argument("--mjx-variants", default="jacobian",
+                    help="comma-separated gradient rules for --mjx-sizes (jacobian, rollout_remat, pipeline)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=pathlib.Path)
     args = ap.parse_args(argv)
@@ -91,9 +95,19 @@ def main(argv=None) -> None:
         import jax
 
         jax.config.update("jax_enable_x64", True)
-        res["mjx_grad"] = mjx_throughput([int(x) for x in args.mjx_sizes.split(",")], args.repeats,
-                                         args.fixed_tendons)
+        sizes = [int(x) for x in args.mjx_sizes.split(",")]
+        peer = res["c_peer"]["gradients_per_s"]
         res["device"] = str(jax.devices()[0].device_kind)
+        res["mjx_grad_by_variant"] = {}
+        for variant in args.mjx_variants.split(","):
+            row = mjx_throughput(sizes, args.repeats, args.fixed_tendons, variant)
+            for n, r in row["batched"].items():
+                if "rollouts_per_s" in r:
+                    r["x_all_cores_c_peer"] = r["rollouts_per_s"] / peer
+                    print(f"  {variant} N={n}: {r['rollouts_per_s']:.1f}/s = {r['x_all_cores_c_peer']:.1f}x "
+                          f"the C peer on {args.processes} processes", flush=True)
+            res["mjx_grad_by_variant"][variant] = row
+            write_json(out, res)
     write_json(out, res)
     print(f"wrote {out}")
 

@@ -326,15 +326,16 @@ def sharded_batched_value_and_grad(m, target, ctrl, n: int, mesh):
 
 def mjx_loss_fn(m, target, ctrl, variant: str = "pipeline", jacobian_chunk: int | None = None):
     """``params -> loss``.  ``pipeline``: ``sim.rollout`` differentiated in reverse mode;
+    ``rollout_remat``: the same with each step recomputed in the backward pass (``gradient="remat"``);
     ``jacobian``: ``sim.rollout(..., gradient="jacobian")`` (what ``python -m train`` runs:
     per-step Jacobians for all steps at once + the adjoint recursion); ``inline``: the same
     rule with the Jacobians taken inside the forward scan;
     ``lean``/``remat``/``remat_unroll4``: ``lean_rollout`` options.  ``jacobian_chunk``: steps per
     vectorised Jacobian batch of the ``jacobian`` rule (``sim.jacobian_chunk_for_batch`` under vmap)."""
     mx = to_mjx(m)
-    if variant in ("pipeline", "jacobian", "inline"):  # sim.rollout's gradient rules (the trainer runs "jacobian")
+    if variant in ("pipeline", "rollout_remat", "jacobian", "inline"):  # sim.rollout's gradient rules
         metric = LOSSES[LOSS]
-        gradient = "reverse" if variant == "pipeline" else variant
+        gradient = {"pipeline": "reverse", "rollout_remat": "remat"}.get(variant, variant)
         return lambda p: metric(rollout(mx, ctrl.forces(p), gradient=gradient, jacobian_chunk=jacobian_chunk), target)
     if variant.startswith("fwdjac"):
         states = jacobian_rollout(mx, warm_grad="nowarm" not in variant)

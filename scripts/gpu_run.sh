@@ -15,6 +15,8 @@
 #   bash scripts/gpu_run.sh recipe   # one piece (POLICY_BUDGET s) of python -m train policy --recipe shipped
 #                                    # into runs/recipe; $OUT/recipe.tar holds the folder: untar it here,
 #                                    # carry runs/recipe and run again to continue
+#   bash scripts/gpu_run.sh scale    # the batched gradient under both rules beside the C peer on all the host's cores
+#   bash scripts/gpu_run.sh profile  # where the batched gradient's time goes; float32 against float64; the policy step
 #   bash scripts/gpu_run.sh calibrate # the identification's interval calibration on the host's CPU cores
 #                                    # (DATA: the recordings folder, carried; PROCESSES, BOOTSTRAP, DRAWS)
 #
@@ -121,6 +123,14 @@ continue)  # continue training a policy folder (INIT_POLICY, default the shipped
 recipe)  # the shipped policy's recipe, one piece per call (docs/policy.md)
   timeout 590 python3 -m train policy --recipe shipped --out runs/recipe --time-budget "${POLICY_BUDGET:-470}" --quiet
   tar cf "$OUT/recipe.tar" runs/recipe
+  ;;
+scale)  # the batched gradient (jacobian and remat rules, float64) beside the C peer on every core (docs/benchmarks.md)
+  timeout 570 python3 -m bench.c_peer_all_cores --fixed-tendons --calls 5 --mjx-sizes "${SIZES:-4096,16384,32768}" \
+    --mjx-variants jacobian,rollout_remat --out "$OUT/c_peer_all_cores.json"
+  ;;
+profile)  # the gradient's time per part (both rules), float32's gradient against float64's, the policy step's rules
+  timeout 570 python3 -m bench.gradient_profile --sizes "${SIZES:-4096}" --float32-lanes 16 --float32-sizes 32768 \
+    --policy-batch 512 --out "$OUT/gradient_profile.json"
   ;;
 calibrate)  # 95 % intervals' coverage over synthetic re-identifications, bootstrap included (docs/identification.md)
   mkdir -p /tmp/cal

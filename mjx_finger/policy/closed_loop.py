@@ -3,7 +3,8 @@
 * :func:`rollout_policy`: MJX, pure, ``vmap``-able, differentiable w.r.t. the policy's
   parameters (and the initial state): ``gradient="jacobian"`` (the physics' step Jacobians
   in forward mode for all steps at once plus the policy's own VJP per step,
-  :func:`mjx_finger.sim.adjoint.scan_closed_loop_with_jacobian_vjp`) or ``"reverse"``.
+  :func:`mjx_finger.sim.adjoint.scan_closed_loop_with_jacobian_vjp`), ``"reverse"`` or
+  ``"remat"`` (reverse mode recomputing each step in the backward pass).
 * :func:`rollout_policy_c`: the same with C MuJoCo and the policy in numpy (no
   compilation; what ``python -m train track`` runs).
 
@@ -25,7 +26,7 @@ from mjx_finger.model import constants as C
 from mjx_finger.sim.adjoint import scan_closed_loop_with_jacobian_vjp
 from mjx_finger.policy.network import TrackingPolicy
 from mjx_finger.sim.rollout import (GRADIENTS, JACOBIAN_SCHEDULES, FingerIds, SimulationError, rollout_c, step_and_sample,
-                            tangent_groups, trajectory_from_samples)
+                            remat_if, tangent_groups, trajectory_from_samples)
 
 
 def rollout_policy(mx: mjx.Model, policy: TrackingPolicy, params, reference_xz_m, qpos0=None, qvel0=None,
@@ -75,7 +76,7 @@ def rollout_policy(mx: mjx.Model, policy: TrackingPolicy, params, reference_xz_m
             carry2, s = phys_step((mx, d0), carry, u, k_push)
             return (carry2, h2), s
 
-        samples = jax.lax.scan(body, (carry0, h0), (windows, push))[1]
+        samples = jax.lax.scan(remat_if(gradient, body), (carry0, h0), (windows, push))[1]
     return trajectory_from_samples(mx, ids, samples)
 
 

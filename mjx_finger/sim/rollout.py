@@ -129,9 +129,12 @@ def check_forces(forces_n, max_force_n=C.MAX_TENDON_FORCE_N, nu: int = len(C.TEN
                               f"{f[tuple(bad)]:.4g} N at index {tuple(bad)}")
 
 
-GRADIENTS = ("reverse", "jacobian", "inline")
+GRADIENTS = ("reverse", "remat", "jacobian", "inline")
 """How :func:`rollout` is differentiated: ``"reverse"`` (JAX reverse mode through every
-``mjx.step``; gradients reach every input, the model's parameters included),
+``mjx.step``; gradients reach every input, the model's parameters included), ``"remat"``
+(the same with ``jax.checkpoint`` around each step: the backward pass recomputes a step's
+internals instead of storing them, so wide batches fit in an accelerator's memory; the same
+gradient as ``"reverse"``),
 ``"jacobian"`` (:mod:`mjx_finger.sim.adjoint`: per-step forward-mode Jacobians, taken for
 all steps at once after the forward pass, and the adjoint recursion; the same gradient
 w.r.t. the forces and the initial state, none w.r.t. the model; on the CPU the faster one, alone and in batches:
@@ -177,7 +180,7 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
       reflex: a :class:`mjx_finger.control.reflex.Reflex`, or None: then ``forces_n`` is the
         feedforward and the stretch reflex adds feedback (closed loop); the applied
         tensions are in the result's ``tendon_force_n``.
-      gradient: ``"reverse"``, ``"jacobian"`` or ``"inline"`` (see :data:`GRADIENTS`); the
+      gradient: ``"reverse"``, ``"remat"``, ``"jacobian"`` or ``"inline"`` (see :data:`GRADIENTS`); the
         values are identical, only the derivative rule differs.  With ``"jacobian"`` and
         ``"inline"`` no gradient flows to ``mx`` or ``reflex``.
       jacobian_chunk: with ``"jacobian"``, steps per vectorised Jacobian batch (None:
@@ -220,8 +223,14 @@ def rollout(mx: mjx.Model, forces_n: jax.Array, qpos0=None, qvel0=None, reflex=N
                                          tangent_groups=tangent_groups(len(carry0)),
                                          schedule=JACOBIAN_SCHEDULES[gradient])
     else:
-        samples = jax.lax.scan(lambda c, x: step(args, c, *x), carry0, (forces_n, ks))[1]
+        body = remat_if(gradient, lambda c, x: step(args, c, *x))
+        samples = jax.lax.scan(body, carry0, (forces_n, ks))[1]
     return trajectory_from_samples(mx, ids, samples)
+
+
+def remat_if(gradient: str, body):
+    """``body`` wrapped in ``jax.checkpoint`` when ``gradient == "remat"``, else ``body``."""
+    return jax.checkpoint(body) if gradient == "remat" else body
 
 
 def tangent_groups(n_carry: int):
