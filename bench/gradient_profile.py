@@ -8,11 +8,12 @@ figure is its wall divided by ``N x T`` (nanoseconds per rollout step):
 * ``forward``: the rollout's value (kinematics, dynamics, the constraint solve, integration);
 * ``forward_unconstrained``: the same model with its constraints disabled (no joint limits, no
   contact: the solve skipped), so ``forward - forward_unconstrained`` is the constraint solve;
-* ``jacobians``: the ``jacobian`` rule's per-step forward-mode Jacobians of the kept states
-  (``mjx_finger.sim.adjoint``, the chunking a batched study uses);
+* ``jacobians``: a forward pass keeping the states, then the ``jacobian`` rule's per-step
+  forward-mode Jacobians of them (``mjx_finger.sim.adjoint``, the chunking a batched study
+  uses), so ``jacobians - forward`` is the Jacobians;
 * ``jacobian_rule`` / ``remat_rule``: the whole value and gradient under each rule
   (``sim.rollout(..., gradient="jacobian" | "remat")``); the adjoint recursion and the loss's
-  own gradient are what ``jacobian_rule`` spends beyond ``forward + jacobians``, the backward
+  own gradient are what ``jacobian_rule`` spends beyond ``jacobians``, the backward
   pass of ``remat_rule`` (each step recomputed, then its VJP) what it spends beyond ``forward``.
 
 ``--float32-lanes K`` also computes the ``remat`` gradient of ``K`` lanes in a child process
@@ -136,8 +137,8 @@ def profile_table(row: dict) -> dict:
         table["kinematics_dynamics_integration"] = ns["forward_unconstrained"]
         table["constraint_solve"] = ns["forward"] - ns["forward_unconstrained"]
     if {"forward", "jacobians", "jacobian_rule"} <= ns.keys():
-        table["jacobian_rule"] = {"forward": ns["forward"], "jacobians": ns["jacobians"],
-                                  "adjoint_and_rest": ns["jacobian_rule"] - ns["forward"] - ns["jacobians"],
+        table["jacobian_rule"] = {"forward": ns["forward"], "jacobians": ns["jacobians"] - ns["forward"],
+                                  "adjoint_and_rest": ns["jacobian_rule"] - ns["jacobians"],
                                   "total": ns["jacobian_rule"]}
     if {"forward", "remat_rule"} <= ns.keys():
         table["remat_rule"] = {"forward": ns["forward"], "backward_recompute_and_vjp": ns["remat_rule"] - ns["forward"],
@@ -289,8 +290,18 @@ def main(argv=None) -> None:
     ap.add_argument("--spatial-tendons", action="store_true", help="the spatial-tendon model (default: fixed tendons)")
     ap.add_argument("--duration-s", type=float, default=1.0, help="the grasp's length (s; 1 s: 1000 steps)")
     ap.add_argument("--float32-child", nargs=2, metavar=("PARAMS_NPZ", "OUT_NPZ"), help=argparse.SUPPRESS)
+    ap.add_argument("--table", type=pathlib.Path, metavar="RESULTS.json",
+                    help="print the profile table of a results file's part timings and stop")
     ap.add_argument("--out", type=pathlib.Path)
     args = ap.parse_args(argv)
+    if args.table:
+        try:
+            rows = json.loads(args.table.read_text())["profile"]["batched"]
+        except (OSError, ValueError, KeyError) as err:
+            sys.exit(f"error: {args.table} holds no profile ({type(err).__name__}: {err}); give a gradient_profile "
+                     f"results file")
+        print(json.dumps({n: profile_table(row) for n, row in rows.items()}, indent=1))
+        return
     sizes = [int(x) for x in args.sizes.split(",") if x]
     fixed = not args.spatial_tendons
     if args.float32_child:

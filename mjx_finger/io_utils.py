@@ -111,8 +111,9 @@ def command_line(module: str, argv=None) -> str:
 
 def provenance(command: str | None = None) -> dict:
     """What a results file records about how it was made: the command, the package's git commit
-    (and whether the tree had uncommitted changes; None outside a checkout), the machine and the
-    versions of the libraries that shape the numbers."""
+    (and whether the tree had uncommitted changes; None outside a checkout), the git tree id of
+    the files as they were run (:func:`worktree_tree_id`), the machine and the versions of the
+    libraries that shape the numbers."""
     import platform
     import subprocess
 
@@ -132,9 +133,39 @@ def provenance(command: str | None = None) -> dict:
     commit = git("rev-parse", "HEAD")
     status = git("status", "--porcelain", "--untracked-files=no") if commit else None
     return {"command": command, "commit": commit, "dirty": None if status is None else bool(status),
+            "tree": worktree_tree_id(root) if commit else None,
             "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
                         "cpu_count": os.cpu_count(), "python": platform.python_version()},
             "versions": {"mujoco": mujoco.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__}}
+
+
+def worktree_tree_id(root: pathlib.Path) -> str | None:
+    """The git tree id of the files under ``root`` as they are now (tracked files and the
+    untracked ones git does not ignore), through a scratch index, so the checkout's own index is
+    untouched: equal to ``git rev-parse C^{tree}`` for the commit ``C`` that holds exactly these
+    files, also where the checkout's ``HEAD`` is another commit.  None where git fails."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    def git(args, env=None):
+        try:
+            res = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=60, env=env)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return res.stdout.strip() if res.returncode == 0 else None
+
+    index = git(["rev-parse", "--path-format=absolute", "--git-path", "index"])
+    with tempfile.TemporaryDirectory(prefix="mjx_finger_tree_") as tmp:
+        scratch = os.path.join(tmp, "index")
+        env = dict(os.environ, GIT_INDEX_FILE=scratch)
+        if index and os.path.exists(index):  # the checkout's index: its file stats spare re-hashing
+            shutil.copyfile(index, scratch)
+        elif git(["read-tree", "HEAD"], env) is None:
+            return None
+        if git(["add", "-A"], env) is None:
+            return None
+        return git(["write-tree"], env) or None
 
 
 DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"

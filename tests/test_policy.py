@@ -84,6 +84,9 @@ def test_closed_loop_mjx_matches_c_and_its_gradient_matches_finite_differences(s
     fd = [(float(f_value(flat + e * v)) - float(f_value(flat - e * v))) / (2 * e) for e in (1e-5, 1e-6)]
     assert abs(fd[0] - fd[1]) <= 1e-4 * abs(fd[1])  # smooth along v
     assert float(grad @ v) == pytest.approx(fd[1], rel=1e-5)  # measured ~3e-8 relative (150 steps, scratch)
+    # reverse mode recomputing each step (the accelerator's wide-batch rule): the same gradient
+    grad_remat = jax.jit(jax.grad(lambda f: loss(f, "remat")[0]))(flat)
+    np.testing.assert_allclose(np.asarray(grad_remat), np.asarray(grad), rtol=1e-9, atol=1e-12 * np.max(np.abs(grad)))
 
 
 def test_movements_are_reachable_reproducible_and_held_out_apart(fixed_model):

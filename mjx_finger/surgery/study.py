@@ -347,7 +347,7 @@ def main(argv=None, prog: str = "python -m train.study") -> int:
                          "are written, the variant's metrics.json says video: 'failed: <reason>')")
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="every tendon spatial (default: constant-arm tendons as fixed tendons, the same finger)")
-    ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "inline", "reverse"],
+    ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "inline", "reverse", "remat"],
                     help="the gradient rule (as python -m train's --gradient; inline: half the compile time, "
                          "twice the run time)")
     ap.add_argument("--sequential", action="store_true", help="train every variant alone (no vmap batching)")

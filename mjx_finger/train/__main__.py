@@ -66,11 +66,12 @@ def parse_args(argv=None, prog: str = "python -m train"):
                         help="close the loop with the stretch reflex around the target (default: keystroke only)")
     reflex.add_argument("--no-reflex", dest="reflex", action="store_const", const=False,
                         help="open loop: the controller's forces only")
-    ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "inline", "reverse"],
+    ap.add_argument("--gradient", default="jacobian", choices=["jacobian", "inline", "reverse", "remat"],
                     help="how the rollout is differentiated: jacobian (per-step Jacobians for all steps "
                          "after the rollout + adjoint; default, the fastest to run), inline (the same, each "
                          "step's Jacobians inside the rollout: about half the compile time, twice the run "
-                         "time; for short runs) or reverse (JAX reverse mode); the same gradient")
+                         "time; for short runs), reverse (JAX reverse mode) or remat (reverse mode recomputing "
+                         "each step: the fastest for batches of 10^4 and more on a GPU); the same gradient")
     ap.add_argument("--spatial-tendons", dest="fixed_tendons", action="store_false",
                     help="simulate every tendon as a spatial (wrapping) tendon; default: the pulley-routed "
                          "FS, IO, FP as equivalent fixed tendons (the same finger, a cheaper step)")

@@ -89,7 +89,9 @@ class TrainConfig:
         then the adjoint recursion; the same gradient, faster on the CPU than reverse
         mode: ``docs/benchmarks.md``), "inline" (the same rule
         with each step's Jacobians taken inside the rollout: about half the compile
-        time, twice the run time) or "reverse" (JAX reverse mode through every step).
+        time, twice the run time), "reverse" (JAX reverse mode through every step) or
+        "remat" (reverse mode recomputing each step in the backward pass: the fastest for
+        batches of ten thousand and more on a GPU, ``docs/benchmarks.md``).
       fixed_tendons: simulate with ``load_model(fixed_tendons=True)`` (default): the
         pulley-routed FS, IO, FP as MuJoCo fixed tendons, the same finger (trajectories
         to 1e-15 rad) with a cheaper step (``docs/benchmarks.md``); the video is rendered with the spatial model.
