@@ -216,7 +216,7 @@ def test_track_with_the_shipped_policy_reaches_its_documented_grasp_figure(tmp_p
 
 FINE_TUNED_GRASP_M = 0.180e-3
 """The grasp after 20 fine-tuning steps of the shipped policy (``bench/policy_eval.py
---fine-tune 20``: ``bench/results/policy_eval_amd-epyc-2core.json``, README); zero-shot 0.288 mm."""
+--fine-tune 20``: ``bench/results/policy_eval-20261225T081039Z.json``, README); zero-shot 0.288 mm."""
 
 
 def test_fine_tuning_the_shipped_policy_reaches_its_documented_grasp_figure(tmp_path):
