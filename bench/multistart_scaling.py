@@ -2,7 +2,7 @@
 
     python -m bench.multistart_scaling --out runs/scaling [--json FILE.json]
 
-Each K is one ``python -m train TASK --controller C --seeds K --steps N --tol 0`` run in its own
+Each K is one ``python -m train TASK --controller C --seeds K --steps N --tol 0 --time-budget 86400`` run in its own
 process (default: the sudden force change, the thesis' CTRNN, 20 L-BFGS steps per start), with
 the persistent compilation cache (compile time reported apart).  Prints a markdown table and
 writes the rows (``{"provenance": ..., "rows": [...]}``: the command, the commit, the machine) to a
@@ -17,6 +17,11 @@ import json
 import pathlib
 import subprocess
 import sys
+
+
+NO_BUDGET_S = 86400
+"""The ``--time-budget`` every run gets: a day, so that the task's recipe budget (270 s) does not cut
+a wide K short and every start runs its ``--steps``."""
 
 
 def main(argv=None) -> int:
@@ -44,7 +49,8 @@ def main(argv=None) -> int:
     for k in [int(x) for x in args.starts.split(",")]:
         out = args.out / f"{args.task}_{args.controller}_k{k}"
         cmd = [sys.executable, "-m", "train", args.task, "--controller", args.controller, "--seeds", str(k),
-               "--steps", str(args.steps), "--tol", "0", "--no-video", "--quiet", "--out", str(out)]
+               "--steps", str(args.steps), "--tol", "0", "--no-video", "--quiet", "--out", str(out),
+               "--time-budget", str(NO_BUDGET_S)]
         if args.devices:
             cmd += ["--devices", str(args.devices)]
         if args.cache_dir is not None:
