@@ -115,23 +115,14 @@ def provenance(command: str | None = None) -> dict:
     the files as they were run (:func:`worktree_tree_id`), the machine and the versions of the
     libraries that shape the numbers."""
     import platform
-    import subprocess
 
     import mujoco
     import numpy
     import scipy
 
     root = pathlib.Path(__file__).resolve().parents[1]
-
-    def git(*args):
-        try:
-            res = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10)
-        except (OSError, subprocess.SubprocessError):
-            return None
-        return res.stdout.strip() if res.returncode == 0 else None
-
-    commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    commit = _git(root, "rev-parse", "HEAD", timeout_s=10)
+    status = _git(root, "status", "--porcelain", "--untracked-files=no", timeout_s=10) if commit else None
     return {"command": command, "commit": commit, "dirty": None if status is None else bool(status),
             "tree": worktree_tree_id(root) if commit else None,
             "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
@@ -145,27 +136,31 @@ def worktree_tree_id(root: pathlib.Path) -> str | None:
     untouched: equal to ``git rev-parse C^{tree}`` for the commit ``C`` that holds exactly these
     files, also where the checkout's ``HEAD`` is another commit.  None where git fails."""
     import shutil
-    import subprocess
     import tempfile
 
-    def git(args, env=None):
-        try:
-            res = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=60, env=env)
-        except (OSError, subprocess.SubprocessError):
-            return None
-        return res.stdout.strip() if res.returncode == 0 else None
-
-    index = git(["rev-parse", "--path-format=absolute", "--git-path", "index"])
+    index = _git(root, "rev-parse", "--path-format=absolute", "--git-path", "index")
     with tempfile.TemporaryDirectory(prefix="mjx_finger_tree_") as tmp:
         scratch = os.path.join(tmp, "index")
         env = dict(os.environ, GIT_INDEX_FILE=scratch)
         if index and os.path.exists(index):  # the checkout's index: its file stats spare re-hashing
             shutil.copyfile(index, scratch)
-        elif git(["read-tree", "HEAD"], env) is None:
+        elif _git(root, "read-tree", "HEAD", env=env) is None:
             return None
-        if git(["add", "-A"], env) is None:
+        if _git(root, "add", "-A", env=env) is None:
             return None
-        return git(["write-tree"], env) or None
+        return _git(root, "write-tree", env=env) or None
+
+
+def _git(root: pathlib.Path, *args: str, env: dict | None = None, timeout_s: float = 60) -> str | None:
+    """``git -C root ARGS``'s stripped stdout, or None where git is missing, fails or times out."""
+    import subprocess
+
+    try:
+        res = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=timeout_s,
+                             env=env)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return res.stdout.strip() if res.returncode == 0 else None
 
 
 DEFAULT_CACHE_DIR = pathlib.Path.home() / ".cache" / "mjx_finger" / "jax"
