@@ -110,6 +110,10 @@ def test_movements_are_reachable_reproducible_and_held_out_apart(fixed_model):
     mixed = dataclasses.replace(dist, posture_fraction=1.0, duration_s=(0.6, 0.8))
     p = sample_movements(fixed_model, 4, seed=4, dist=mixed)
     np.testing.assert_array_equal(p.tip_xz_m, sample_movements(fixed_model, 4, seed=4, dist=mixed).tip_xz_m)
+    # split over two processes: the same movements to the bit
+    two = sample_movements(fixed_model, 4, seed=4, dist=mixed, workers=2)
+    for field in ("tip_xz_m", "q_rad", "qdot_rad_s", "forces_n", "n_samples"):
+        np.testing.assert_array_equal(getattr(two, field), getattr(p, field))
     assert np.all(p.forces_n >= 0) and np.all(p.forces_n <= 40)
     for i in range(4):
         n = p.n_samples[i]

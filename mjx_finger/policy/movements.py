@@ -159,14 +159,41 @@ def posture_seeking_rollout(m: mujoco.MjModel, q_target_rad: np.ndarray, dist: M
     return qpos, qvel, forces
 
 
+def _seeking_in_processes(m: mujoco.MjModel, q_target_rad: np.ndarray, dist: MovementDistribution, workers: int):
+    """:func:`posture_seeking_rollout` with the movements split over ``workers`` fresh
+    processes (spawned: nothing of the caller's threads or devices is inherited).  Each
+    movement's arithmetic is its own (row-wise numpy, one ``MjData`` each), so the result
+    is the one-process result to the bit."""
+    import concurrent.futures
+    import multiprocessing
+
+    chunks = np.array_split(q_target_rad, workers)
+    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        parts = list(pool.map(posture_seeking_rollout, [m] * workers, chunks, [dist] * workers))
+    return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+
+
+def movement_workers(n_seeking: int, movements_per_worker: int = 64, max_workers: int = 16) -> int:
+    """How many processes :func:`sample_movements` uses by default for ``n_seeking``
+    posture-seeking movements: one per core (at most ``max_workers``), each with at least
+    ``movements_per_worker`` movements (fewer are not worth a process's start-up)."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, max_workers, n_seeking // movements_per_worker))
+
+
 def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistribution = MovementDistribution(),
-                     progress: bool = False) -> Movements:
+                     progress: bool = False, workers: int | None = None) -> Movements:
     """``n`` movements drawn from ``dist`` with ``seed``, simulated with C MuJoCo on ``m``
     (the random-tension family with ``mujoco.rollout``, all of them in one call per round;
     the posture-seeking family step by step in lockstep).  A draw whose simulation
     diverges (none at the defaults) is drawn again.  With ``posture_fraction`` 0 the
     draws are those of the random-tension family alone (the same stream as before the
-    second family existed)."""
+    second family existed).
+
+    ``workers``: processes for the posture-seeking family (None: :func:`movement_workers`);
+    the movements do not depend on it."""
     from mujoco import rollout
 
     from mjx_finger.policy.network import fingertip_xz_m
@@ -215,7 +242,9 @@ def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistrib
         if seeking:
             targets = np.stack([np.concatenate([q, np.repeat(q[-1:], width - len(q), axis=0)])
                                 for *_, q in (draws[j] for j in seeking)])
-            qpos[seeking], qvel[seeking], forces[seeking] = posture_seeking_rollout(m, targets, dist)
+            k = movement_workers(len(seeking)) if workers is None else max(1, min(workers, len(seeking)))
+            qpos[seeking], qvel[seeking], forces[seeking] = (
+                posture_seeking_rollout(m, targets, dist) if k == 1 else _seeking_in_processes(m, targets, dist, k))
         for j, (n_lead, n_move, *_) in enumerate(draws):
             s = slice(n_lead, n_lead + n_move)
             q, qd = qpos[j, s], qvel[j, s]
