@@ -149,45 +149,66 @@ def profile_table(row: dict) -> dict:
 # ---------------------------------------------------------------------------
 # the policy trainer's step under each rule
 # ---------------------------------------------------------------------------
-def section_policy(batch: int, window_steps: int, repeats: int, rules=("jacobian", "remat")) -> dict:
+def section_policy(batch: int, window_steps: int, repeats: int, rules=("jacobian", "remat"), n_movements: int = 64) -> dict:
     """The policy-gradient phase's value and gradient (``policy.objective.apg_loss_fn``, the
-    shipped network's shape) on ``batch`` windows of ``window_steps`` steps, under each rule:
-    window rollouts per second.  The windows are synthetic (a 1 cm circle about the rest
-    fingertip, from rest, nominal fingers): the cost does not depend on the movement."""
+    shipped network and parameters) on ``batch`` windows of ``window_steps`` steps, under each
+    rule: window rollouts per second, on two kinds of windows of the same shapes:
+
+    * ``synthetic``: a 1 cm circle about the rest fingertip, from rest, nominal fingers (no
+      joint limit is reached);
+    * ``movements``: windows of ``n_movements`` training movements (the recipe's distribution,
+      seed 0) on randomised fingers, as the trainer draws them.
+
+    The cost depends on the windows: the constraint solver's iterations run until the
+    batch's slowest lane has converged, and the movements reach the joint limits."""
     import dataclasses
 
+    from mjx_finger.model.finger import MODELS_DIR
     from mjx_finger.model.params import ParamIndex
-    from mjx_finger.policy.objective import apg_loss_fn, policy_model
+    from mjx_finger.policy.movements import sample_movements, windows
+    from mjx_finger.policy.network import fingertip_xz_m, load_policy
+    from mjx_finger.policy.objective import apg_loss_fn, finger_scales, policy_model, window_batch
+    from mjx_finger.policy.recipe import SHIPPED
     from mjx_finger.policy.training import PolicyConfig
-    from mjx_finger.policy.network import fingertip_xz_m
 
     m = policy_model()
     mx = to_mjx(m)
-    base = PolicyConfig(out="", batch=batch, window_steps=window_steps)
-    policy = base.policy()
-    params = policy.init(jax.random.PRNGKey(0))
-    n = window_steps + max(policy.lookahead_steps)
+    base = dataclasses.replace(SHIPPED.stages[-1].config("", "", ""), batch=batch, window_steps=window_steps)
+    policy, params, _ = load_policy(MODELS_DIR / "policy")
+    if policy != base.policy():
+        raise SystemExit("the shipped policy's network is not the recipe's")
+    params = jax.tree_util.tree_map(jnp.asarray, params)
+    look = max(policy.lookahead_steps)
+    n = window_steps + look
     tip0 = np.asarray(fingertip_xz_m(np.asarray(m.qpos0[:3]), policy.segment_lengths_m, np))
     phase = 2 * np.pi * np.arange(n) / n
     ref = tip0[None] + 0.01 * np.stack([np.cos(phase) - 1.0, np.sin(phase)], axis=1)
-    b = {"q0": np.tile(m.qpos0[:3], (batch, 1)), "qd0": np.zeros((batch, 3)),
-         "ref": np.tile(ref[None], (batch, 1, 1)), "mask": np.ones((batch, window_steps))}
-    b = jax.tree_util.tree_map(jnp.asarray, b)
     ones = jnp.ones((batch, 3))
-    out = {"batch": batch, "window_steps": window_steps, "rules": {}}
+    synthetic = {"q0": np.tile(m.qpos0[:3], (batch, 1)), "qd0": np.zeros((batch, 3)),
+                 "ref": np.tile(ref[None], (batch, 1, 1)), "mask": np.ones((batch, window_steps))}
+    moves = sample_movements(m, n_movements, 0, base.movement_distribution())
+    rng = np.random.default_rng(0)
+    idx, start = windows(moves, rng, batch, window_steps, look)
+    drawn = window_batch(moves, idx, start, window_steps, look)
+    kinds = {"synthetic": (synthetic, ones, ones),
+             "movements": ({k: drawn[k] for k in synthetic}, *finger_scales(rng, base))}
+    kinds = {k: jax.tree_util.tree_map(jnp.asarray, v) for k, v in kinds.items()}
+    out = {"batch": batch, "window_steps": window_steps, "n_movements": n_movements, "rules": {}}
     for rule in rules:
         config = dataclasses.replace(base, gradient=rule)
         loss = apg_loss_fn(policy, mx, ParamIndex.from_model(m), config, jacobian_chunk=jacobian_chunk_for_batch(batch))
         vg = jax.jit(jax.value_and_grad(loss, has_aux=True))
-        try:
-            t = G.time_calls({rule: lambda vg=vg: vg(params, b, ones, ones)}, repeats=repeats)[rule]
-        except Exception as err:  # noqa: BLE001
-            out["rules"][rule] = {"error": f"{type(err).__name__}: {str(err)[:200]}"}
-            continue
-        out["rules"][rule] = {"median_s": t["median_s"], "first_s": t["first_s"],
-                              "window_rollouts_per_s": batch / t["median_s"]}
-        print(f"  policy step ({rule}, batch {batch}, {window_steps} steps): {t['median_s']:.3f} s = "
-              f"{batch / t['median_s']:.0f} window rollouts/s (first {t['first_s']:.1f} s)", flush=True)
+        out["rules"][rule] = {}
+        for kind, (b, ds, ms) in kinds.items():
+            try:
+                t = G.time_calls({rule: lambda vg=vg, b=b, ds=ds, ms=ms: vg(params, b, ds, ms)}, repeats=repeats)[rule]
+            except Exception as err:  # noqa: BLE001
+                out["rules"][rule][kind] = {"error": f"{type(err).__name__}: {str(err)[:200]}"}
+                continue
+            out["rules"][rule][kind] = {"median_s": t["median_s"], "first_s": t["first_s"],
+                                        "window_rollouts_per_s": batch / t["median_s"]}
+            print(f"  policy step ({rule}, {kind} windows, batch {batch}, {window_steps} steps): {t['median_s']:.3f} s = "
+                  f"{batch / t['median_s']:.0f} window rollouts/s (first {t['first_s']:.1f} s)", flush=True)
     return out
 
 
@@ -285,7 +306,8 @@ def main(argv=None) -> None:
     ap.add_argument("--float32-sizes", default="", help="batch sizes the float32 batch is timed at (default: --sizes)")
     ap.add_argument("--no-profile", action="store_true", help="skip the per-part profile")
     ap.add_argument("--policy-batch", type=int, default=0,
-                    help="also the policy trainer's step under the jacobian and remat rules at this batch")
+                    help="also the policy trainer's step under the jacobian and remat rules at this batch, on synthetic "
+                         "windows and on the training movements' windows")
     ap.add_argument("--policy-window", type=int, default=400, help="the policy step's window (steps)")
     ap.add_argument("--spatial-tendons", action="store_true", help="the spatial-tendon model (default: fixed tendons)")
     ap.add_argument("--duration-s", type=float, default=1.0, help="the grasp's length (s; 1 s: 1000 steps)")
