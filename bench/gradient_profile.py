@@ -309,6 +309,7 @@ def main(argv=None) -> None:
                     help="also the policy trainer's step under the jacobian and remat rules at this batch, on synthetic "
                          "windows and on the training movements' windows")
     ap.add_argument("--policy-window", type=int, default=400, help="the policy step's window (steps)")
+    ap.add_argument("--policy-rules", default="jacobian,remat", help="the gradient rules the policy step is timed under")
     ap.add_argument("--spatial-tendons", action="store_true", help="the spatial-tendon model (default: fixed tendons)")
     ap.add_argument("--duration-s", type=float, default=1.0, help="the grasp's length (s; 1 s: 1000 steps)")
     ap.add_argument("--float32-child", nargs=2, metavar=("PARAMS_NPZ", "OUT_NPZ"), help=argparse.SUPPRESS)
@@ -342,7 +343,8 @@ def main(argv=None) -> None:
         res["profile"] = section_profile(sizes, args.repeats, fixed, tuple(args.parts.split(",")), args.duration_s)
         write_json(out, res)
     if args.policy_batch:
-        res["policy_step"] = section_policy(args.policy_batch, args.policy_window, args.repeats)
+        res["policy_step"] = section_policy(args.policy_batch, args.policy_window, args.repeats,
+                                            rules=tuple(args.policy_rules.split(",")))
         write_json(out, res)
     if args.float32_lanes:
         sizes32 = [int(x) for x in args.float32_sizes.split(",") if x] or sizes
