@@ -112,6 +112,24 @@ def test_the_bootstrap_interval_is_the_bias_corrected_centre_plus_minus_t_times_
         interval_from_refits(x, refits[:1])
 
 
+def test_the_rmse_bootstrap_interval_counts_the_refits_bias_as_error():
+    from scipy.stats import t as student_t
+
+    from mjx_finger.sysid.bootstrap import rmse_interval_from_refits
+
+    x = np.array([1.0, 5.0])
+    refits = np.array([[1.2, 5.0], [1.4, 4.0], [1.0, 6.0], [1.2, 5.0]])  # mean (1.2, 5.0)
+    iv = rmse_interval_from_refits(x, refits)
+    np.testing.assert_allclose(iv["centre"], x)
+    np.testing.assert_allclose(iv["bias"], [0.2, 0.0], atol=1e-15)
+    std = refits.std(axis=0, ddof=1)
+    np.testing.assert_allclose(iv["rmse"], np.sqrt(std ** 2 + [0.04, 0.0]))
+    np.testing.assert_allclose(iv["hi"] - x, student_t.ppf(0.975, 3) * iv["rmse"])
+    np.testing.assert_allclose(x - iv["lo"], iv["hi"] - x)
+    with pytest.raises(ValueError, match="at least 2 refits"):
+        rmse_interval_from_refits(x, refits[:1])
+
+
 def test_the_calibration_command_refuses_a_one_refit_bootstrap(capsys):
     from mjx_finger.sysid.study import main
 

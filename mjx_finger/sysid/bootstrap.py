@@ -10,8 +10,10 @@ parametric bootstrap sees both, at the price of refits:
    (:func:`matched_noise`: the residuals show about half the noise behind them, so noise of
    their own level would make the refits' spread too narrow);
 2. refit each of ``n`` such recordings from the fit, with the same LM configuration;
-3. the interval of each value: the bias-corrected centre ``2 x - mean(x*)`` plus or minus
-   Student's ``t(0.975, n - 1)`` times the refits' standard deviation (:func:`interval_from_refits`).
+3. the interval of each value, two ways: the bias-corrected centre ``2 x - mean(x*)`` plus or
+   minus Student's ``t(0.975, n - 1)`` times the refits' standard deviation
+   (:func:`interval_from_refits`), or the fit plus or minus ``t(0.975, n - 1)`` times the refits'
+   root-mean-square error about it, bias included (:func:`rmse_interval_from_refits`).
 """
 
 from __future__ import annotations
@@ -100,12 +102,30 @@ def refits(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, simulate
 def interval_from_refits(x: np.ndarray, x_refits: np.ndarray, level: float = 0.95) -> dict:
     """``{centre, std, quantile, lo, hi}`` (each ``[n_free]`` but the quantile): the bias-corrected
     bootstrap interval of the fitted values ``x [n_free]`` from ``x_refits [B, n_free]``."""
-    x = np.asarray(x, dtype=np.float64)
-    xs = np.asarray(x_refits, dtype=np.float64)
-    b = xs.shape[0]
-    if b < 2:
-        raise ValueError(f"a bootstrap interval needs at least 2 refits, got {b}")
+    x, xs, q = _refit_arrays(x, x_refits, level)
     centre = 2.0 * x - xs.mean(axis=0)
     std = xs.std(axis=0, ddof=1)
-    q = float(student_t.ppf(0.5 + level / 2, b - 1))
     return {"centre": centre, "std": std, "quantile": q, "lo": centre - q * std, "hi": centre + q * std}
+
+
+def rmse_interval_from_refits(x: np.ndarray, x_refits: np.ndarray, level: float = 0.95) -> dict:
+    """``{centre, std, bias, rmse, quantile, lo, hi}``: the interval of the fitted values ``x``
+    from the refits' estimate of the estimator's root-mean-square error: centred on ``x``, half-width
+    ``t(0.975, B - 1) sqrt(std^2 + bias^2)`` with ``bias = mean(x*) - x``.
+
+    Where the bias correction's own error is as large as the bias (a nonlinear fit whose bias
+    changes across the parameters' range), moving the centre by it does not help; counting the
+    bias as error does."""
+    x, xs, q = _refit_arrays(x, x_refits, level)
+    std = xs.std(axis=0, ddof=1)
+    bias = xs.mean(axis=0) - x
+    rmse = np.sqrt(std ** 2 + bias ** 2)
+    return {"centre": x, "std": std, "bias": bias, "rmse": rmse, "quantile": q, "lo": x - q * rmse, "hi": x + q * rmse}
+
+
+def _refit_arrays(x, x_refits, level: float):
+    x = np.asarray(x, dtype=np.float64)
+    xs = np.asarray(x_refits, dtype=np.float64)
+    if xs.shape[0] < 2:
+        raise ValueError(f"a bootstrap interval needs at least 2 refits, got {xs.shape[0]}")
+    return x, xs, float(student_t.ppf(0.5 + level / 2, xs.shape[0] - 1))

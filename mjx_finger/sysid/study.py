@@ -24,13 +24,15 @@ import time
 import numpy as np
 
 from mjx_finger.sysid import freeset as F
-from mjx_finger.sysid.bootstrap import interval_from_refits, refits, residual_shape, synthetic_reference
+from mjx_finger.sysid.bootstrap import (interval_from_refits, refits, residual_shape, rmse_interval_from_refits,
+                                        synthetic_reference)
 from mjx_finger.sysid.lm import Compiled, LMConfig, compile_recordings, fit_lm
 from mjx_finger.sysid.mechanisms import STATE_DEPENDENT, model_free_set, parse_options
 from mjx_finger.sysid.uncertainty import Z_95, ar1_covariance, hac_covariance
 
 
 KINDS = ("plain", "hac", "ar1")
+BOOT_KINDS = ("boot", "boot_rmse")  # the bias-corrected and the root-mean-square-error bootstrap intervals
 """The interval kinds compared: plain Jacobian, Newey-West sandwich, AR(1) sandwich."""
 
 
@@ -102,7 +104,7 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
     sim = jax.jit(lambda v: problem.simulate_batch(F.full_dict(v), compiled.batch)[0])
     clean = np.asarray(sim(truth["full"]))
     x_true = truth["x"]
-    kinds = KINDS + (("boot",) if bootstrap else ())
+    kinds = KINDS + (BOOT_KINDS if bootstrap else ())
     rows = []
     for k in range(first_draw, first_draw + draws):
         t0 = time.time()
@@ -123,6 +125,9 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
             row.update(boot_noise=noise, boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(),
                        boot_quantile=iv["quantile"], boot_refits=bootstrap,
                        boot_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
+            iv = rmse_interval_from_refits(res["x"], xs)
+            row.update(boot_rmse=iv["rmse"].tolist(),
+                       boot_rmse_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
         row["wall_s"] = time.time() - t0
         rows.append(row)
         if on_draw is not None:
@@ -261,7 +266,7 @@ def _calibrate_in_processes(argv: list[str], args, prog: str) -> int:
     merged = []
     for m, first in enumerate(results[0]["calibration"]):
         rows = [r for res in results for r in res["calibration"][m]["draws"]]
-        kinds = tuple(k for k in KINDS + ("boot",) if f"{k}_covers" in rows[0])
+        kinds = tuple(k for k in KINDS + BOOT_KINDS if f"{k}_covers" in rows[0])
         merged.append({**first, **_coverage(rows, kinds), "draws": rows})
     out = {"meta": meta, "config": results[0]["config"],
            "processes": p, "compile_s": max(r["compile_s"] for r in results), "calibration": merged,
