@@ -13,8 +13,8 @@
 #   bash scripts/gpu_run.sh continue # more policy-gradient steps from a policy folder (INIT_POLICY;
 #                                    # SEED, POLICY_BUDGET, POLICY_LR, POLICY_ARGS: more train-policy options)
 #   bash scripts/gpu_run.sh recipe   # one piece (POLICY_BUDGET s) of python -m train policy --recipe shipped
-#                                    # into runs/recipe; $OUT/recipe.tar holds the folder: untar it here,
-#                                    # carry runs/recipe and run again to continue
+#                                    # into runs/recipe (its compilation cache in runs/recipe_cache);
+#                                    # $OUT/recipe.tar holds both: untar it here, carry both and run again
 #   bash scripts/gpu_run.sh scale    # the batched gradient under both rules beside the C peer on all the host's cores
 #   bash scripts/gpu_run.sh profile  # where the batched gradient's time goes; float32 against float64; the policy step
 #   bash scripts/gpu_run.sh calibrate # the identification's interval calibration on the host's CPU cores
@@ -121,8 +121,10 @@ continue)  # continue training a policy folder (INIT_POLICY, default the shipped
     /tmp/policy_continue/policy/policy.json /tmp/policy_continue/policy/policy_params.npz "$OUT/policy_continue/"
   ;;
 recipe)  # the shipped policy's recipe, one piece per call (docs/policy.md)
-  timeout 590 python3 -m train policy --recipe shipped --out runs/recipe --time-budget "${POLICY_BUDGET:-470}" --quiet
-  tar cf "$OUT/recipe.tar" runs/recipe
+  # the compilation cache travels with the run folder: a later call skips the step's compile
+  timeout 590 python3 -m train policy --recipe shipped --out runs/recipe --time-budget "${POLICY_BUDGET:-470}" \
+    --cache-dir runs/recipe_cache --quiet
+  tar cf "$OUT/recipe.tar" runs/recipe runs/recipe_cache; du -sh runs/recipe_cache
   ;;
 scale)  # the batched gradient (jacobian and remat rules, float64) beside the C peer on every core (docs/benchmarks.md)
   timeout 570 python3 -m bench.c_peer_all_cores --fixed-tendons --calls 5 --mjx-sizes "${SIZES:-4096,16384,32768}" \

@@ -301,6 +301,21 @@ def test_shipped_policy_on_the_sine_the_circle_and_a_perturbed_finger():
         assert got < 1.5 * measured, (name, got, measured)
 
 
+def test_a_checkpoint_continues_its_run_moved_or_with_another_cache_but_not_with_other_options():
+    import dataclasses
+    import json
+
+    from mjx_finger.policy.training import PolicyConfig, same_run
+
+    def as_json(c):
+        return json.loads(json.dumps(dataclasses.asdict(c)))
+
+    saved = as_json(PolicyConfig(out="runs/a", cache_dir="/root/.cache/x", steps=10))
+    assert same_run(saved, as_json(PolicyConfig(out="elsewhere/a", cache_dir="runs/cache", steps=10)))
+    assert not same_run(saved, as_json(PolicyConfig(out="runs/a", cache_dir="/root/.cache/x", steps=11)))
+    assert not same_run(saved, as_json(PolicyConfig(out="runs/a", cache_dir="/root/.cache/x", steps=10, seed=1)))
+
+
 def test_track_bad_input_is_one_line_error(tmp_path, capsys):
     from mjx_finger.policy.track import main
 

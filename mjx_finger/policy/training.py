@@ -157,6 +157,18 @@ CHECKPOINT_ARRAYS = "checkpoint.npz"
 CHECKPOINT_STATE = "checkpoint.json"
 
 
+_WHERE_KEPT = ("out", "cache_dir")
+"""Configuration fields that say where a run is kept, not what it computes."""
+
+
+def same_run(saved_config: dict, config: dict) -> bool:
+    """Whether a checkpoint written under ``saved_config`` continues the run ``config`` (both
+    JSON forms of a :class:`PolicyConfig`): every field equal but where it is kept (its
+    folder, moved; its compilation cache, elsewhere)."""
+    return {k: v for k, v in saved_config.items() if k not in _WHERE_KEPT} == \
+        {k: v for k, v in config.items() if k not in _WHERE_KEPT}
+
+
 def save_checkpoint(out: pathlib.Path, params, opt_state, state: dict) -> None:
     """Arrays (params, optimiser state) to ``checkpoint.npz``, the rest to ``checkpoint.json``:
     nothing that runs code on load (:mod:`mjx_finger.store.checkpoints`)."""
@@ -244,7 +256,7 @@ def train_policy(config: PolicyConfig, resume: bool = False, progress: bool = Tr
         params, both, saved = load_checkpoint(out, params, (bc_state, opt_state))
         bc_state, opt_state = both
         saved_config = json.loads(json.dumps(with_defaults(saved["config"], PolicyConfig)))
-        if saved_config != config_json | {"out": saved_config["out"]}:  # the same run, maybe moved
+        if not same_run(saved_config, config_json):
             raise PolicyTrainingError("--resume: the checkpoint was written by a different configuration; "
                                       "use another --out")
         state = saved
