@@ -125,8 +125,10 @@ def test_the_committed_run_of_the_shipped_recipe_is_its_first_stages_and_can_be_
     from mjx_finger.policy.recipe import SHIPPED, stage_folder
 
     run = ROOT / "experiments" / "results" / "policy_recipe_shipped"
-    done = sorted(p.name for p in run.iterdir() if p.is_dir())
-    assert done and done == [stage_folder(run, k, s).name for k, s in enumerate(SHIPPED.stages[:len(done)])]
+    folders = sorted(p.name for p in run.iterdir() if p.is_dir())
+    assert folders and folders == [stage_folder(run, k, s).name for k, s in enumerate(SHIPPED.stages[:len(folders)])]
+    done = [f for f in folders if (run / f / "metrics.json").is_file()]
+    assert done == folders[:len(done)] and len(folders) - len(done) <= 1  # at most the last one under way
     previous_meta = None
     for k, name in enumerate(done):
         stage = SHIPPED.stages[k]
@@ -144,3 +146,12 @@ def test_the_committed_run_of_the_shipped_recipe_is_its_first_stages_and_can_be_
     ended = {(p["stage"], p["to"]["step"]) for c in calls for p in c["stages"] if p.get("to")}
     for k, name in enumerate(done):
         assert (k + 1, json.loads((run / name / "metrics.json").read_text())["apg_steps"]) in ended
+    if len(folders) > len(done):  # the stage under way: its checkpoint, of its recipe stage, where a call left it
+        k = len(done)
+        state = json.loads((run / folders[k] / "checkpoint.json").read_text())["state"]["state"]
+        config, want = state["config"], json.loads(json.dumps(dataclasses.asdict(SHIPPED.stages[k].config("x", "", ""))))
+        assert pathlib.PurePath(config.pop("init_policy")).parent.name == done[-1]
+        for field in ("out", "init_policy", "cache_dir"):
+            config.pop(field, None), want.pop(field)
+        assert config == want, folders[k]
+        assert (k + 1, state["step"]) in ended and state["step"] < SHIPPED.stages[k].config("x", "", "").last_step
