@@ -42,7 +42,7 @@ import numpy as np  # noqa: E402
 from mujoco import rollout as mj_rollout  # noqa: E402
 
 from mjx_finger.model.fixed_tendons import actuator_force_columns, ctrl_from_forces  # noqa: E402
-from mjx_finger.io_utils import ResultsExistError, command_line, provenance, write_json  # noqa: E402
+from mjx_finger.io_utils import ResultsExistError, command_line, provenance, usable_cores, write_json  # noqa: E402
 from mjx_finger.model.finger import load_model  # noqa: E402
 from mjx_finger.sim.rollout import rollout, to_mjx  # noqa: E402
 from mjx_finger.tasks import thesis as T  # noqa: E402
@@ -169,7 +169,7 @@ def main(argv=None):
     ap.add_argument("--grad-chunk", default="auto",
                     help="jacobian variant: steps per Jacobian batch (auto: sim.jacobian_chunk_for_batch)")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=G.n_cores())
+    ap.add_argument("--threads", type=int, default=usable_cores())
     ap.add_argument("--time-budget", type=float, default=400.0, help="seconds per MJX sweep")
     ap.add_argument("--no-c", action="store_true")
     ap.add_argument("--no-forward", action="store_true")

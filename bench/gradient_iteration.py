@@ -79,7 +79,7 @@ from mujoco import mjx  # noqa: E402
 from mjx_finger.model import reference as R  # noqa: E402
 from mjx_finger.control.controllers import ThesisCTRNN  # noqa: E402
 from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance,  # noqa: E402
-                                 refuse_overwrite, write_json)
+                                 refuse_overwrite, usable_cores, write_json)
 from mjx_finger.tasks.losses import LOSSES  # noqa: E402
 from mjx_finger.model.fixed_tendons import actuator_force_columns, ctrl_from_forces  # noqa: E402
 from mjx_finger.model.finger import load_model  # noqa: E402
@@ -104,18 +104,11 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def n_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
-
-
 def machine_info() -> dict:
     dev = jax.devices()[0]
     return {
         "cpu": cpu_model(),
-        "cores": n_cores(),
+        "cores": usable_cores(),
         "backend": jax.default_backend(),
         "device": str(dev.device_kind),
         "jax": jax.__version__,

@@ -169,7 +169,6 @@ def section_policy(batch: int, window_steps: int, repeats: int, rules=("jacobian
     from mjx_finger.policy.network import fingertip_xz_m, load_policy
     from mjx_finger.policy.objective import apg_loss_fn, finger_scales, policy_model, window_batch
     from mjx_finger.policy.recipe import SHIPPED
-    from mjx_finger.policy.training import PolicyConfig
 
     m = policy_model()
     mx = to_mjx(m)

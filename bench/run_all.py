@@ -252,7 +252,7 @@ def main(argv=None):
         return
     from bench import gradient_iteration as G
     from mjx_finger.io_utils import (ResultsExistError, command_line, new_results_path, provenance, refuse_overwrite,
-                                     write_json)
+                                     usable_cores, write_json)
 
     info = G.machine_info()
     name = G.machine_name(info)
@@ -292,7 +292,7 @@ def main(argv=None):
                 res.update({k: v for k, v in g.items() if k not in ("machine", "note", "command", "provenance")})
             if "fixed" not in skip:  # spatial vs fixed tendons, the batch split over one device per core
                 res["fixed"] = _child("gradient_iteration.py", ["--sections", "fixed", "--batch-sizes", "4,16",
-                                                                "--host-devices", str(G.n_cores()), *rep],
+                                                                "--host-devices", str(usable_cores()), *rep],
                                       f"{tmp}/fx.json")["fixed"]
             if "f32" not in skip:
                 res["iteration_f32"] = _child("gradient_iteration.py", ["--sections", "iteration_mjx", *rep],

@@ -151,6 +151,14 @@ def worktree_tree_id(root: pathlib.Path) -> str | None:
         return _git(root, "write-tree", env=env) or None
 
 
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity where the OS tells it, else all)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
 def _git(root: pathlib.Path, *args: str, env: dict | None = None, timeout_s: float = 60) -> str | None:
     """``git -C root ARGS``'s stripped stdout, or None where git is missing, fails or times out."""
     import subprocess

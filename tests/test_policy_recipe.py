@@ -129,13 +129,19 @@ def test_the_committed_run_of_the_shipped_recipe_is_its_first_stages_and_can_be_
     assert folders and folders == [stage_folder(run, k, s).name for k, s in enumerate(SHIPPED.stages[:len(folders)])]
     done = [f for f in folders if (run / f / "metrics.json").is_file()]
     assert done == folders[:len(done)] and len(folders) - len(done) <= 1  # at most the last one under way
+
+    def stage_config(config: dict, stage) -> tuple[dict, dict]:
+        """A run's configuration and its recipe stage's, both without where the run is kept and
+        what it started from."""
+        config, want = dict(config), json.loads(json.dumps(dataclasses.asdict(stage.config("x", "", ""))))
+        for field in ("out", "init_policy", "cache_dir"):
+            config.pop(field), want.pop(field)
+        return config, want
+
     previous_meta = None
     for k, name in enumerate(done):
         stage = SHIPPED.stages[k]
-        config = json.loads((run / name / "config.json").read_text())
-        want = json.loads(json.dumps(dataclasses.asdict(stage.config("x", "", ""))))
-        for field in ("out", "init_policy", "cache_dir"):
-            config.pop(field), want.pop(field)
+        config, want = stage_config(json.loads((run / name / "config.json").read_text()), stage)
         assert config == want, name
         metrics = json.loads((run / name / "metrics.json").read_text())
         assert metrics["apg_steps"] == (dict(stage.options).get("finish_at_step") or dict(stage.options)["steps"])
@@ -147,11 +153,9 @@ def test_the_committed_run_of_the_shipped_recipe_is_its_first_stages_and_can_be_
     for k, name in enumerate(done):
         assert (k + 1, json.loads((run / name / "metrics.json").read_text())["apg_steps"]) in ended
     if len(folders) > len(done):  # the stage under way: its checkpoint, of its recipe stage, where a call left it
-        k = len(done)
+        k, stage = len(done), SHIPPED.stages[len(done)]
         state = json.loads((run / folders[k] / "checkpoint.json").read_text())["state"]["state"]
-        config, want = state["config"], json.loads(json.dumps(dataclasses.asdict(SHIPPED.stages[k].config("x", "", ""))))
-        assert pathlib.PurePath(config.pop("init_policy")).parent.name == done[-1]
-        for field in ("out", "init_policy", "cache_dir"):
-            config.pop(field, None), want.pop(field)
+        assert pathlib.PurePath(state["config"]["init_policy"]).parent.name == done[-1]
+        config, want = stage_config(state["config"], stage)
         assert config == want, folders[k]
-        assert (k + 1, state["step"]) in ended and state["step"] < SHIPPED.stages[k].config("x", "", "").last_step
+        assert (k + 1, state["step"]) in ended and state["step"] < stage.config("x", "", "").last_step

@@ -177,10 +177,9 @@ def movement_workers(n_seeking: int, movements_per_worker: int = 64, max_workers
     """How many processes :func:`sample_movements` uses by default for ``n_seeking``
     posture-seeking movements: one per core (at most ``max_workers``), each with at least
     ``movements_per_worker`` movements (fewer are not worth a process's start-up)."""
-    import os
+    from mjx_finger.io_utils import usable_cores
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(cores, max_workers, n_seeking // movements_per_worker))
+    return max(1, min(usable_cores(), max_workers, n_seeking // movements_per_worker))
 
 
 def sample_movements(m: mujoco.MjModel, n: int, seed: int, dist: MovementDistribution = MovementDistribution(),

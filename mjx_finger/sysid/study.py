@@ -32,8 +32,9 @@ from mjx_finger.sysid.uncertainty import Z_95, ar1_covariance, hac_covariance
 
 
 KINDS = ("plain", "hac", "ar1")
-BOOT_KINDS = ("boot", "boot_rmse")  # the bias-corrected and the root-mean-square-error bootstrap intervals
 """The interval kinds compared: plain Jacobian, Newey-West sandwich, AR(1) sandwich."""
+BOOT_KINDS = ("boot", "boot_rmse")
+"""With ``--bootstrap``: the bias-corrected and the root-mean-square-error bootstrap intervals."""
 
 
 def covariances(compiled: Compiled, res: dict) -> dict:
@@ -124,10 +125,9 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
             iv = interval_from_refits(res["x"], xs)
             row.update(boot_noise=noise, boot_centre=iv["centre"].tolist(), boot_std=iv["std"].tolist(),
                        boot_quantile=iv["quantile"], boot_refits=bootstrap,
-                       boot_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
+                       boot_covers=_covers(iv, x_true))
             iv = rmse_interval_from_refits(res["x"], xs)
-            row.update(boot_rmse=iv["rmse"].tolist(),
-                       boot_rmse_covers=((iv["lo"] <= x_true) & (x_true <= iv["hi"])).tolist())
+            row.update(boot_rmse=iv["rmse"].tolist(), boot_rmse_covers=_covers(iv, x_true))
         row["wall_s"] = time.time() - t0
         rows.append(row)
         if on_draw is not None:
@@ -135,6 +135,10 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
         log(f"    draw {k}: " + ", ".join(f"{kind} {np.mean(row[kind + '_covers']):.2f}" for kind in kinds)
             + f" ({row['wall_s']:.0f} s)")
     return _summary(fs, x_true, shape, noise_scale, seed, rows, kinds)
+
+
+def _covers(interval: dict, x_true) -> list:
+    return ((interval["lo"] <= x_true) & (x_true <= interval["hi"])).tolist()
 
 
 def _coverage(rows, kinds) -> dict:
