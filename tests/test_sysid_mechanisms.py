@@ -130,6 +130,18 @@ def test_the_rmse_bootstrap_interval_counts_the_refits_bias_as_error():
         rmse_interval_from_refits(x, refits[:1])
 
 
+def test_the_band_covariance_from_refits_has_the_rmse_intervals_as_its_marginals():
+    from mjx_finger.sysid.bootstrap import rmse_covariance_from_refits, rmse_interval_from_refits
+
+    x = np.array([1.0, 5.0])
+    refits = np.array([[1.2, 5.0], [1.4, 4.0], [1.0, 6.0], [1.2, 5.0]])
+    c = rmse_covariance_from_refits(x, refits)
+    np.testing.assert_allclose(np.sqrt(np.diag(c)), rmse_interval_from_refits(x, refits)["rmse"])
+    d = refits - refits.mean(axis=0)
+    assert c[0, 1] == pytest.approx((d[:, 0] @ d[:, 1]) / 3)  # the refits' correlation kept (no bias on value 2)
+    np.testing.assert_allclose(c, c.T)
+
+
 def test_the_calibration_command_refuses_a_one_refit_bootstrap(capsys):
     from mjx_finger.sysid.study import main
 

@@ -60,7 +60,8 @@ def test_report_on_renamed_recordings(tmp_path, capsys):
     _copy_recording("0PIP", data, "beta-2", N_ROWS)
     assert D.discover_recordings(data) == ["alpha_run", "beta-2"]
     assert main(["--data", str(data), "--out", str(out), "--free-set", "a_shared_joint", "--mechanisms", "",
-                 "--iters", "2", "--loo-iters", "1", "--band-samples", "4", "--cache-dir", JAX_CACHE_DIR]) == 0
+                 "--iters", "2", "--loo-iters", "1", "--band-samples", "4", "--band-refits", "3",
+                 "--cache-dir", JAX_CACHE_DIR]) == 0
     printed = capsys.readouterr().out
     assert "fit on all" in printed and "fit without alpha_run" in printed and "fit without beta-2" in printed
 
@@ -78,6 +79,8 @@ def test_report_on_renamed_recordings(tmp_path, capsys):
 
     dist = distribution_from_file(out / "identified_params.json")
     assert len(dist["samples"]) == 4 and dist["discrepancy_m"] > 0
+    assert dist["kind"].startswith("parametric bootstrap") and len(rep["band"]["refit_values"]) == 3
+    assert "95 % bootstrap" in md
     for name in rep["recordings"]:
         assert 0.0 <= rep["band"]["coverage"][name] <= 1.0
         assert rep["band"]["halfwidth_m"][name] >= 2.4 * dist["discrepancy_m"]
@@ -97,5 +100,6 @@ def test_report_on_renamed_recordings(tmp_path, capsys):
     assert [p["label"] for p in rep["parameters"]] == labels
     for p in rep["parameters"]:
         assert p["lo95"] <= p["value"] <= p["hi95"] and p["bounds"][0] <= p["value"] <= p["bounds"][1]
+        assert p["boot_lo95"] <= p["value"] <= p["boot_hi95"] and p["boot_rmse"] > 0
     assert set(rep["loss_history"]) == {"fit on all", "held out alpha_run", "held out beta-2"}
     assert all(len(h) >= 1 for h in rep["loss_history"].values())

@@ -13,7 +13,8 @@ parametric bootstrap sees both, at the price of refits:
 3. the interval of each value, two ways: the bias-corrected centre ``2 x - mean(x*)`` plus or
    minus Student's ``t(0.975, n - 1)`` times the refits' standard deviation
    (:func:`interval_from_refits`), or the fit plus or minus ``t(0.975, n - 1)`` times the refits'
-   root-mean-square error about it, bias included (:func:`rmse_interval_from_refits`).
+   root-mean-square error about it, bias included (:func:`rmse_interval_from_refits`), whose
+   covariance (:func:`rmse_covariance_from_refits`) the identification's prediction band draws from.
 """
 
 from __future__ import annotations
@@ -85,17 +86,20 @@ def synthetic_reference(compiled: Compiled, clean: np.ndarray, shape: dict, rng,
     return ref
 
 
-def refits(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, simulate, n: int, rng) -> tuple[np.ndarray, dict]:
+def refits(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, simulate, n: int, rng,
+           progress_fn=None) -> tuple[np.ndarray, dict]:
     """``(x [n, fs.size], noise)``: the free values refitted on ``n`` recordings simulated from
     ``fit`` (a :func:`~mjx_finger.sysid.lm.fit_lm` result on ``compiled``) with the noise of
     :func:`matched_noise` (returned: ``{recording: (sigma_m, rho)}``); ``simulate(full) ->
-    [B, Nmax, 2]`` the model's paths."""
+    [B, Nmax, 2]`` the model's paths.  ``progress_fn(done, n)``, if given, after each refit."""
     clean = np.asarray(simulate(fit["full"]))
     shape = matched_noise(compiled, fs, cfg, fit, clean, rng)
     out = np.empty((n, fs.size))
     for k in range(n):
         c = compiled.with_reference(synthetic_reference(compiled, clean, shape, rng))
         out[k] = fit_lm(c, fs, cfg, log=lambda *_: None, start_full=fit["full"])["x"]
+        if progress_fn is not None:
+            progress_fn(k + 1, n)
     return out, shape
 
 
@@ -121,6 +125,16 @@ def rmse_interval_from_refits(x: np.ndarray, x_refits: np.ndarray, level: float 
     bias = xs.mean(axis=0) - x
     rmse = np.sqrt(std ** 2 + bias ** 2)
     return {"centre": x, "std": std, "bias": bias, "rmse": rmse, "quantile": q, "lo": x - q * rmse, "hi": x + q * rmse}
+
+
+def rmse_covariance_from_refits(x: np.ndarray, x_refits: np.ndarray) -> np.ndarray:
+    """``[n_free, n_free]``: the refits' covariance about the fit ``x``, ``cov(x*) + b b^T`` with
+    ``b = mean(x*) - x`` (``cov`` with ``B - 1`` in the denominator): its diagonal is the square of
+    :func:`rmse_interval_from_refits`'s ``rmse``, so draws from ``N(x, (t / 1.96)^2 C)`` have its
+    intervals as their 95 % marginals, with the refits' correlations between the values."""
+    x, xs, _ = _refit_arrays(x, x_refits, 0.95)
+    bias = xs.mean(axis=0) - x
+    return np.atleast_2d(np.cov(xs, rowvar=False, ddof=1)) + np.outer(bias, bias)
 
 
 def _refit_arrays(x, x_refits, level: float):

@@ -12,7 +12,12 @@ outside the model stays at its thesis value, which switches its mechanism off.  
 * ``stiffness``: passive joint stiffness toward straight, per joint (``stiffness_nm_rad``);
 * ``mcp_arm``: FP's and ED's MCP moment arm changing linearly with the MCP angle (``mcp_arm_slope``);
 * ``frame``: the capture system's frame, offset (2), rotation and scale, a parameter of the
-  measurement, not of the finger.
+  measurement, not of the finger;
+* ``cells``: a constant offset per load cell (``offset_n``: the tension the cell does not see,
+  e.g. friction or preload between the cell and the finger's first sheath);
+* ``gains``: a gain per load cell (``gain``);
+* ``mcp_arms``: a constant scale on each tendon's MCP moment arm (``arm_scale`` of IO, FP and ED
+  at the MCP: the torque balance that holds the MCP extended).
 
 Tendon compliance is not an option: the recordings drive the model with the measured
 tensions, and a massless series spring passes its tension on unchanged, so it has no effect
@@ -21,7 +26,7 @@ on the replay by construction.
 
 from __future__ import annotations
 
-from mjx_finger.real.identified import PARAM_SPECS, SysidError
+from mjx_finger.real.identified import CROSSINGS, PARAM_SPECS, SysidError
 from mjx_finger.sysid.freeset import CANDIDATES, FreeSet
 
 
@@ -39,6 +44,9 @@ MECHANISMS: dict[str, tuple] = {
     "stiffness": _each("stiffness_nm_rad"),
     "mcp_arm": _each("mcp_arm_slope"),
     "frame": _each("frame_offset_mm") + _each("frame_rot_deg") + _each("frame_scale"),
+    "cells": _each("offset_n"),
+    "gains": _each("gain"),
+    "mcp_arms": tuple(("arm_scale", (i,)) for i, (_, joint) in enumerate(CROSSINGS) if joint == "MCP"),
 }
 """Mechanism option -> its parameter groups (one free value each)."""
 

@@ -1,7 +1,7 @@
 """The identification report: fit a free set on every recording of a folder, and show it to a person.
 
 ``python -m mjx_finger.sysid --data FOLDER --out DIR [--mechanisms sheath+frame] [--free-set b_per_joint]
-[--ridge 1e-4] [--iters 12] [--loo-iters 6] [--no-loo] [--band-samples 24] [--cache-dir DIR]``
+[--ridge 1e-4] [--iters 12] [--loo-iters 6] [--no-loo] [--band-samples 24] [--band-refits 10] [--cache-dir DIR]``
 
 The recordings are every subfolder of ``FOLDER`` in the thesis' format
 (:func:`mjx_finger.real.recordings.discover_recordings`: any names, any number >= 1), plus the IPJ curve
@@ -13,9 +13,11 @@ selection (:mod:`mjx_finger.sysid.selection`) scores.  The defaults are the ship
 (``models/identified_params.json``'s meta); ``--mechanisms`` adds mechanism options
 (:mod:`mjx_finger.sysid.mechanisms`) to the base free set.
 
-The fitted model is a distribution: the free values' autocorrelation-aware covariance
-(:func:`mjx_finger.sysid.uncertainty.hac_covariance`) gives ``--band-samples`` parameter draws, and
-the model discrepancy (per coordinate, m) is the held-out path error (the quadratic mean over
+The fitted model is a distribution: ``--band-samples`` parameter draws from the covariance of
+``--band-refits`` parametric-bootstrap refits about the fit (:mod:`mjx_finger.sysid.bootstrap`: the
+root-mean-square-error interval, the one that covers 0.92 in the synthetic calibration; ``0``:
+the AR(1) sandwich, :func:`mjx_finger.sysid.uncertainty.ar1_covariance`, instead), and the model
+discrepancy (per coordinate, m) is the held-out path error (the quadratic mean over
 the folds; the fitted one without leave-one-out) over sqrt(2).  Both go into the parameter file
 (``distribution``), which the replay turns into the 95 % band (:func:`mjx_finger.replay.band`).
 Writes into ``DIR``: ``report.md``, ``path_<name>.png`` and ``band_<name>.png`` per recording,
@@ -122,24 +124,29 @@ def markdown(rep: dict) -> str:
     lines += [""] + [f"![{n}](path_{n}.png)" for n in names]
     b = rep["band"]
     lines += ["", "## Prediction band", "",
-              f"The model as a distribution: {b['samples']} parameter draws from the AR(1)-sandwich "
-              f"covariance, plus a model discrepancy of {b['discrepancy_m'] * 1e3:.1f} mm per coordinate "
+              f"The model as a distribution: {b['samples']} parameter draws ({b.get('kind', 'AR(1) sandwich')}), "
+              f"plus a model discrepancy of {b['discrepancy_m'] * 1e3:.1f} mm per coordinate "
               f"({b['discrepancy_source']}).  Fraction of the measured points inside the 95 % band of the fit on all "
               "and its median half-width:", "",
               "| recording | inside the band | median half-width (mm) | plot |", "|---|---|---|---|"]
     for n in names:
         lines.append(f"| {n} | {b['coverage'][n]:.0%} | {b['halfwidth_m'][n] * 1e3:.1f} | [band_{n}.png](band_{n}.png) |")
     lines += [""] + [f"![{n} band](band_{n}.png)" for n in names]
+    boot = all("boot_lo95" in p for p in rep["parameters"])
     lines += ["", "## Parameters", "",
               "95 % intervals at the optimum (`sysid/uncertainty.py`): *plain* = linearised `s^2 (J^T J)^-1` "
               "(treats the correlated path samples as independent: too narrow); *sandwich* = the "
               "AR(1) sandwich with the projection-corrected autocorrelation and a Student-t quantile for the "
-              "effective samples (`ar1_covariance`; the band's).", "",
-              "| parameter | fitted | 95 % plain | 95 % sandwich | thesis | bounds | unit |", "|---|---|---|---|---|---|---|"]
+              "effective samples (`ar1_covariance`)"
+              + ("; *bootstrap* = the fit +- t(0.975, n - 1) times the refits' root-mean-square error about it "
+                 "(`sysid/bootstrap.py`; the band's)." if boot else "; the band's."), "",
+              "| parameter | fitted | 95 % plain | 95 % sandwich | " + ("95 % bootstrap | " if boot else "")
+              + "thesis | bounds | unit |", "|---|---|---|---|" + ("---|" if boot else "") + "---|---|---|"]
     for p in rep["parameters"]:
         lines.append(f"| {p['label']} | {_fmt(p['value'])} | {_fmt(p['lo95'])} .. {_fmt(p['hi95'])} | "
                      f"{_fmt(p['hac_lo95'])} .. {_fmt(p['hac_hi95'])} | "
-                     f"{_fmt(p['thesis'])} | {_fmt(p['bounds'][0])} .. {_fmt(p['bounds'][1])} | {p['unit']} |")
+                     + (f"{_fmt(p['boot_lo95'])} .. {_fmt(p['boot_hi95'])} | " if boot else "")
+                     + f"{_fmt(p['thesis'])} | {_fmt(p['bounds'][0])} .. {_fmt(p['bounds'][1])} | {p['unit']} |")
     lines += ["", "## Unidentifiable directions", ""]
     weak = rep["uncertainty"]["unidentified"]
     if weak:
@@ -159,9 +166,32 @@ def markdown(rep: dict) -> str:
     return "\n".join(lines)
 
 
+def bootstrap_band(compiled, problem, fs: F.FreeSet, cfg: LMConfig, res: dict, n_refits: int, log=print,
+                   seed: int = 0) -> dict:
+    """The band's covariance from ``n_refits`` parametric-bootstrap refits of the fit ``res``
+    (:func:`mjx_finger.sysid.bootstrap.refits`): ``{covariance, interval, noise, kind}``, the
+    covariance :func:`~mjx_finger.sysid.bootstrap.rmse_covariance_from_refits` widened by
+    ``(t(0.975, n - 1) / 1.96)^2`` (its marginals are the RMSE intervals)."""
+    import jax
+
+    from mjx_finger.sysid.bootstrap import refits, rmse_covariance_from_refits, rmse_interval_from_refits
+    from mjx_finger.sysid.uncertainty import Z_95
+
+    sim = jax.jit(lambda v: problem.simulate_batch(F.full_dict(v), compiled.batch)[0])
+    t0 = time.time()
+    xs, noise = refits(compiled, fs, cfg, res, sim, n_refits, np.random.default_rng(seed),
+                       progress_fn=lambda k, n: log(f"band: bootstrap refit {k}/{n} ({time.time() - t0:.0f} s)"))
+    iv = rmse_interval_from_refits(res["x"], xs)
+    return {"covariance": rmse_covariance_from_refits(res["x"], xs) * (iv["quantile"] / Z_95) ** 2, "interval": iv,
+            "noise": {k: {"sigma_m": v[0], "rho1": v[1]} for k, v in noise.items()}, "refits": xs.tolist(),
+            "kind": f"parametric bootstrap at the least-squares fit: {n_refits} refits on recordings simulated from "
+                    "the fit with matched AR(1) noise (sysid.bootstrap.refits), their covariance about the fit "
+                    "(rmse_covariance_from_refits) scaled by (t(0.975, n - 1) / 1.96)^2"}
+
+
 def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: float, rec_norm: str, n_sub: int,
                  iters: int, loo_iters: int, loo: bool, mechanisms: str = "", band_samples: int = 24,
-                 command: str = "", log=print) -> dict:
+                 band_refits: int = 10, command: str = "", log=print) -> dict:
     """Fit, score, plot and write the report into ``out``; returns ``report.json``'s dict.
 
     ``data``: a folder of recordings (+ optional ``IPJ_coupling/``); the fit's options as in
@@ -191,7 +221,8 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
     loo = loo and len(names) >= 2
     cfg = LMConfig(max_iter=iters, reg_weight=reg_weight, ipj_weight=ipj_weight, rec_norm=rec_norm, n_sub=n_sub)
     log(f"{len(names)} recording(s) {names}" + (" + IPJ curve" if ipj is not None else "") + "; compiling ...")
-    compiled = compile_recordings(Problem(state_mechanisms=any(o in STATE_DEPENDENT for o in options)), recs, ipj, cfg)
+    problem = Problem(state_mechanisms=any(o in STATE_DEPENDENT for o in options))
+    compiled = compile_recordings(problem, recs, ipj, cfg)
     compiled.residual(F.thesis_in_box())
     t_compile = time.time() - t0
     meta = {"free_set": fs.name, "base_free_set": free_set, "mechanisms": list(options), "free": fs.labels(), "reg_weight": reg_weight, "ipj_weight": ipj_weight,
@@ -230,12 +261,15 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
     disc = float(np.sqrt(np.mean(np.square(errs))) / np.sqrt(2))
     source = ("held-out path error of the leave-one-out folds, quadratic mean, / sqrt(2)" if held
               else "fitted path error, quadratic mean over the recordings, / sqrt(2)")
-    # draws of N(x, (t95 / 1.96)^2 cov_ar1): the AR(1) sandwich widened to its Student-t interval
     q = cov["ar1_info"]["t95"]
-    samples = draw_samples(res["x"], cov["ar1"] * (q / Z_95) ** 2, fs, res["full"], band_samples)
-    dist = {"kind": "Laplace at the least-squares fit, AR(1)-sandwich covariance (sysid.uncertainty.ar1_covariance) "
-                    "scaled by (t95 / 1.96)^2",
-            "samples": samples, "discrepancy_m": disc, "discrepancy_source": source}
+    boot = bootstrap_band(compiled, problem, fs, cfg, res, band_refits, log) if band_refits else None
+    if boot is None:  # draws of N(x, (t95 / 1.96)^2 cov_ar1): the AR(1) sandwich widened to its Student-t interval
+        band_cov, kind = cov["ar1"] * (q / Z_95) ** 2, ("Laplace at the least-squares fit, AR(1)-sandwich covariance "
+                                                      "(sysid.uncertainty.ar1_covariance) scaled by (t95 / 1.96)^2")
+    else:
+        band_cov, kind = boot["covariance"], boot["kind"]
+    samples = draw_samples(res["x"], band_cov, fs, res["full"], band_samples)
+    dist = {"kind": kind, "samples": samples, "discrepancy_m": disc, "discrepancy_source": source}
     write_identified(res["params"], out / "identified_params.json", out / "finger_identified.xml", n_sub=n_sub,
                      meta=fit_meta, distribution=dist)
     from mjx_finger.real.identified import build_spec
@@ -265,6 +299,9 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
         params.append({**p, "lo95": max(p["lo95"], lo), "hi95": min(p["hi95"], hi),  # clipped at the bounds
                        "hac_std": hac_rows[g]["std"], "hac_lo95": max(hac_rows[g]["lo95"], lo),
                        "hac_hi95": min(hac_rows[g]["hi95"], hi),
+                       **({"boot_rmse": float(boot["interval"]["rmse"][g]),
+                           "boot_lo95": max(float(boot["interval"]["lo"][g]), lo),
+                           "boot_hi95": min(float(boot["interval"]["hi"][g]), hi)} if boot else {}),
                        "thesis": float(np.mean(thesis_full[sel])), "bounds": [lo, hi], "unit": PARAM_SPECS[key].unit})
 
     for n in names:
@@ -278,11 +315,14 @@ def build_report(data, out, *, free_set: str, reg_weight: float, ipj_weight: flo
                              title="Levenberg-Marquardt objective")
     rep = {"command": command, "provenance": record, "data": str(data), "recordings": names, "rows": {n: recs[n].n for n in names},
            "ipj": ipj is not None, "loo": loo, "free_set_doc": fs.doc, "model": model_name(options),
-           "band": {"samples": band_samples, "discrepancy_m": disc, "discrepancy_source": source,
+           "band": {"samples": band_samples, "discrepancy_m": disc, "discrepancy_source": source, "kind": kind,
+                    "refits": band_refits, "refit_noise": boot["noise"] if boot else None,
+                    "refit_values": boot["refits"] if boot else None,
                     "coverage": {n: bands[n]["path_band_coverage"] for n in names},
                     "halfwidth_m": {n: bands[n]["path_band_halfwidth_m"] for n in names}},
            "ar1": cov["ar1_info"],
            "options": {"free_set": free_set, "mechanisms": list(options), "band_samples": band_samples,
+                       "band_refits": band_refits,
                        "reg_weight": reg_weight, "ipj_weight": ipj_weight, "rec_norm": rec_norm,
                        "n_sub": n_sub, "iters": iters, "loo_iters": loo_iters},
            "path_rmse_m": {"thesis": {n: thesis[n][1] for n in names}, "fitted": {n: fitted[n][1] for n in names},
@@ -312,6 +352,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="mechanism options added to the free set, joined by '+' (sheath, wrap, fs, stiffness, "
                          f"mcp_arm, frame; '' or 'base': none; default: the shipped model's, {d['mechanisms'] or 'none'})")
     ap.add_argument("--band-samples", type=int, default=24, help="parameter draws of the prediction band")
+    ap.add_argument("--band-refits", type=int, default=10,
+                    help="parametric-bootstrap refits behind the band's parameter draws (0: the AR(1) sandwich)")
     ap.add_argument("--ridge", type=float, default=d["reg_weight"], help="ridge toward the thesis (m^2 per width^2)")
     ap.add_argument("--ipj-weight", type=float, default=d["ipj_weight"])
     ap.add_argument("--rec-norm", choices=REC_NORMS, default=d["rec_norm"], help="recording weights")
@@ -331,6 +373,8 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.report") -> int:
     args = ap.parse_args(argv)
     if args.iters < 1 or args.loo_iters < 1 or args.n_sub < 1 or args.band_samples < 2:
         ap.error("--iters, --loo-iters and --n-sub must be >= 1, --band-samples >= 2")
+    if args.band_refits == 1 or args.band_refits < 0:
+        ap.error(f"--band-refits {args.band_refits}: the bootstrap needs at least 2 refits (0: the AR(1) sandwich)")
     from mjx_finger.sysid.mechanisms import parse_options
 
     try:
@@ -343,7 +387,7 @@ def main(argv=None, prog: str = "python -m mjx_finger.sysid.report") -> int:
         build_report(args.data, args.out, free_set=args.free_set, reg_weight=args.ridge, ipj_weight=args.ipj_weight,
                      rec_norm=args.rec_norm, n_sub=args.n_sub, iters=args.iters, loo_iters=args.loo_iters,
                      loo=not args.no_loo, mechanisms=args.mechanisms, band_samples=args.band_samples,
-                     command=command)
+                     band_refits=args.band_refits, command=command)
     except D.DataError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
