@@ -88,7 +88,10 @@ def test_shipped_model_is_the_selected_distribution():
     dist = distribution_from_file(PARAMS)
     assert len(dist["samples"]) >= 16 and dist["discrepancy_m"] > 0
     spread = np.std([F.full_vector(d) for d in dist["samples"]], axis=0)
-    assert np.all(spread[frozen] < 1e-12) and np.all(spread[~frozen] > 0)  # the free values vary, nothing else
+    assert dist["kind"].startswith("parametric bootstrap")  # the recipe's band: drawn from the refits
+    lo, hi = F.box(0.0)
+    interior = ~frozen & (np.minimum(F.full_vector(p) - lo, hi - F.full_vector(p)) > 0.01 * (hi - lo))
+    assert np.all(spread[frozen] < 1e-15) and np.all(spread[interior] > 1e-6)  # the free values vary, nothing else
     m_json, m_xml = load_identified_model(PARAMS), load_model(XML)
     for name, rec in D.load_recordings(PHYS).items():
         e = replay(m_json, rec)["errors"]["path_rmse_m"]
