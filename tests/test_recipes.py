@@ -18,6 +18,9 @@ def test_options_given_win_over_the_recipe_and_the_spline_has_none():
     chosen, note = apply_recipe("sine", "neural", seeds=2, steps=5, time_budget_s=None, loss="tip")
     assert chosen == {"seeds": 2, "steps": 5, "time_budget_s": 270.0, "loss": "tip"}
     assert "time_budget_s" in note and "seeds," not in note
+    chosen, note = apply_recipe("sine", "neural", seeds=2, steps=5, time_budget_s=9.0, loss="tip")
+    assert chosen == {"seeds": 2, "steps": 5, "time_budget_s": 9.0, "loss": "tip"}
+    assert "not used" in note and "from the recipe" not in note  # says the recipe did not apply
     chosen, note = apply_recipe("sine", "spline", seeds=None, steps=None, time_budget_s=None, loss=None)
     assert chosen == {"seeds": 1, "steps": None, "time_budget_s": None, "loss": None} and note is None
     assert all(r.seeds >= 1 and (r.time_budget_s or 0) <= 270 for r in RECIPES.values())

@@ -59,7 +59,8 @@ def apply_recipe(task: str, controller: str, *, seeds: int | None, steps: int | 
         return {**given, "seeds": 1 if seeds is None else seeds}, None
     chosen = {k: getattr(r, k) if v is None else v for k, v in given.items()}
     filled = [k for k, v in given.items() if v is None and getattr(r, k) is not None]
-    note = (f"recipe for {task} with the {controller} controller: {r.describe()}"
-            + (f" (from the recipe: {', '.join(filled)}; give an option to change it)" if filled else
-               " (every option given on the command line)"))
+    note = (f"recipe for {task} with the {controller} controller: {r.describe()} (from the recipe: "
+            f"{', '.join(filled)}; give an option to change it)" if filled else
+            f"the recipe for {task} with the {controller} controller ({r.describe()}) not used: every option "
+            "it sets was given on the command line")
     return chosen, note
