@@ -5,7 +5,7 @@ import pytest
 
 from conftest import SHARED
 from mjx_finger.real import recordings as D
-from mjx_finger.real.identified import SysidError, load_identified_model, thesis_values
+from mjx_finger.real.identified import CROSSINGS, SysidError, load_identified_model, thesis_values
 from mjx_finger.sysid import freeset as F
 
 PHYS = SHARED / "physical"
@@ -17,7 +17,10 @@ def test_model_free_sets_and_bad_options():
 
     assert model_free_set(()).size == BASE.size == 6
     sizes = {o: model_free_set((o,)).size - 6 for o in MECHANISMS}
-    assert sizes == {"sheath": 3, "wrap": 1, "fs": 1, "stiffness": 3, "mcp_arm": 2, "frame": 4}
+    assert sizes == {"sheath": 3, "wrap": 1, "fs": 1, "stiffness": 3, "mcp_arm": 2, "frame": 4,
+                     "cells": 3, "gains": 3, "mcp_arms": 3}
+    arms = model_free_set(("mcp_arms",)).groups[-3:]  # the MCP crossings of IO, FP, ED
+    assert [CROSSINGS[g[1][0]] for g in arms] == [("IO", "MCP"), ("FP", "MCP"), ("ED", "MCP")]
     assert parse_options("base") == () and parse_options("frame+stiffness") == ("frame", "stiffness")
     with pytest.raises(SysidError, match="unknown mechanism"):
         parse_options("stiffness+magic")
@@ -26,6 +29,7 @@ def test_model_free_sets_and_bad_options():
     assert all(not np.any(thesis[k]) for k in ("sheath_wrap_mu", "fs_pretension_n", "stiffness_nm_rad",
                                                 "mcp_arm_slope", "frame_offset_mm", "frame_rot_deg"))
     assert thesis["frame_scale"].tolist() == [1.0]
+    assert not np.any(thesis["offset_n"]) and np.all(thesis["gain"] == 1.0) and np.all(thesis["arm_scale"] == 1.0)
 
 
 def test_capture_frame_maps_points():

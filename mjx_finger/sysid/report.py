@@ -350,7 +350,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help=f"parameters to fit (default: the shipped set, {d['free_set']})")
     ap.add_argument("--mechanisms", default=d["mechanisms"],
                     help="mechanism options added to the free set, joined by '+' (sheath, wrap, fs, stiffness, "
-                         f"mcp_arm, frame; '' or 'base': none; default: the shipped model's, {d['mechanisms'] or 'none'})")
+                         f"mcp_arm, frame, cells, gains, mcp_arms; '' or 'base': none; default: the shipped model's, {d['mechanisms'] or 'none'})")
     ap.add_argument("--band-samples", type=int, default=24, help="parameter draws of the prediction band")
     ap.add_argument("--band-refits", type=int, default=10,
                     help="parametric-bootstrap refits behind the band's parameter draws (0: the AR(1) sandwich)")
