@@ -15,7 +15,8 @@ selection (:mod:`mjx_finger.sysid.selection`) scores.  The defaults are the ship
 
 The fitted model is a distribution: ``--band-samples`` parameter draws from the covariance of
 ``--band-refits`` parametric-bootstrap refits about the fit (:mod:`mjx_finger.sysid.bootstrap`: the
-root-mean-square-error interval, the one that covers 0.92 in the synthetic calibration; ``0``:
+root-mean-square-error interval, whose coverage ``python -m mjx_finger.sysid.study calibrate``
+measures, ``docs/identification.md``; ``0``:
 the AR(1) sandwich, :func:`mjx_finger.sysid.uncertainty.ar1_covariance`, instead), and the model
 discrepancy (per coordinate, m) is the held-out path error (the quadratic mean over
 the folds; the fitted one without leave-one-out) over sqrt(2).  Both go into the parameter file
