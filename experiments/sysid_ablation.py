@@ -31,10 +31,10 @@ def path_errors_mm(params: dict, recs: dict, n_sub: int) -> dict:
     """``{recording: path_rmse_mm}`` of the C replay of ``params``."""
     from mjx_finger.model.spec_edit import compile_spec
     from mjx_finger.real.identified import build_spec
-    from mjx_finger.replay import replay
+    from mjx_finger.sysid.report import replay_paths
 
-    m = compile_spec(build_spec(params, n_sub=n_sub))
-    return {name: float(replay(m, rec)["errors"]["path_rmse_m"]) * 1e3 for name, rec in recs.items()}
+    paths = replay_paths(compile_spec(build_spec(params, n_sub=n_sub)), recs)
+    return {name: err_m * 1e3 for name, (_, err_m) in paths.items()}
 
 
 def main(argv=None) -> int:

@@ -42,10 +42,7 @@ def start_vector(path, fs) -> np.ndarray:
 
     lo, hi = F.box()
     values = np.clip(F.full_vector(params_from_file(path)), lo, hi)
-    free = fs.matrix().sum(axis=1) > 0
-    start = F.thesis_in_box().copy()
-    start[free] = values[free]
-    return start
+    return fs.expand(fs.pick(values), F.thesis_in_box())
 
 
 def main(argv=None) -> int:

@@ -86,6 +86,14 @@ def synthetic_reference(compiled: Compiled, clean: np.ndarray, shape: dict, rng,
     return ref
 
 
+def path_simulator(problem, compiled: Compiled):
+    """``simulate(full) -> [B, Nmax, 2]`` (jitted): the fingertip paths of ``compiled``'s batch under
+    ``problem`` (a :class:`~mjx_finger.sysid.mjx_model.Problem`) at a full vector, as :func:`refits` takes."""
+    import jax
+
+    return jax.jit(lambda v: problem.simulate_batch(F.full_dict(v), compiled.batch)[0])
+
+
 def refits(compiled: Compiled, fs: F.FreeSet, cfg: LMConfig, fit: dict, simulate, n: int, rng,
            progress_fn=None) -> tuple[np.ndarray, dict]:
     """``(x [n, fs.size], noise)``: the free values refitted on ``n`` recordings simulated from
@@ -121,10 +129,9 @@ def rmse_interval_from_refits(x: np.ndarray, x_refits: np.ndarray, level: float 
     changes across the parameters' range), moving the centre by it does not help; counting the
     bias as error does."""
     x, xs, q = _refit_arrays(x, x_refits, level)
-    std = xs.std(axis=0, ddof=1)
-    bias = xs.mean(axis=0) - x
-    rmse = np.sqrt(std ** 2 + bias ** 2)
-    return {"centre": x, "std": std, "bias": bias, "rmse": rmse, "quantile": q, "lo": x - q * rmse, "hi": x + q * rmse}
+    rmse = np.sqrt(np.diag(rmse_covariance_from_refits(x, xs)))
+    return {"centre": x, "std": xs.std(axis=0, ddof=1), "bias": xs.mean(axis=0) - x, "rmse": rmse, "quantile": q,
+            "lo": x - q * rmse, "hi": x + q * rmse}
 
 
 def rmse_covariance_from_refits(x: np.ndarray, x_refits: np.ndarray) -> np.ndarray:

@@ -173,14 +173,11 @@ def bootstrap_band(compiled, problem, fs: F.FreeSet, cfg: LMConfig, res: dict, n
     (:func:`mjx_finger.sysid.bootstrap.refits`): ``{covariance, interval, noise, kind}``, the
     covariance :func:`~mjx_finger.sysid.bootstrap.rmse_covariance_from_refits` widened by
     ``(t(0.975, n - 1) / 1.96)^2`` (its marginals are the RMSE intervals)."""
-    import jax
-
-    from mjx_finger.sysid.bootstrap import refits, rmse_covariance_from_refits, rmse_interval_from_refits
+    from mjx_finger.sysid.bootstrap import path_simulator, refits, rmse_covariance_from_refits, rmse_interval_from_refits
     from mjx_finger.sysid.uncertainty import Z_95
 
-    sim = jax.jit(lambda v: problem.simulate_batch(F.full_dict(v), compiled.batch)[0])
     t0 = time.time()
-    xs, noise = refits(compiled, fs, cfg, res, sim, n_refits, np.random.default_rng(seed),
+    xs, noise = refits(compiled, fs, cfg, res, path_simulator(problem, compiled), n_refits, np.random.default_rng(seed),
                        progress_fn=lambda k, n: log(f"band: bootstrap refit {k}/{n} ({time.time() - t0:.0f} s)"))
     iv = rmse_interval_from_refits(res["x"], xs)
     return {"covariance": rmse_covariance_from_refits(res["x"], xs) * (iv["quantile"] / Z_95) ** 2, "interval": iv,

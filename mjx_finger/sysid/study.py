@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from mjx_finger.sysid import freeset as F
-from mjx_finger.sysid.bootstrap import (interval_from_refits, refits, residual_shape, rmse_interval_from_refits,
-                                        synthetic_reference)
+from mjx_finger.sysid.bootstrap import (interval_from_refits, path_simulator, refits, residual_shape,
+                                        rmse_interval_from_refits, synthetic_reference)
 from mjx_finger.sysid.lm import Compiled, LMConfig, compile_recordings, fit_lm
 from mjx_finger.sysid.mechanisms import STATE_DEPENDENT, model_free_set, parse_options
 from mjx_finger.sysid.uncertainty import Z_95, ar1_covariance, hac_covariance
@@ -95,14 +95,10 @@ def calibrate(compiled: Compiled, problem, options, cfg: LMConfig, draws: int, s
     parametric-bootstrap interval (:mod:`mjx_finger.sysid.bootstrap`; 0: none).  Draw ``k``'s
     noise comes from the seed ``(seed, k)``, so draws ``first_draw .. first_draw + draws - 1``
     of one seed can be spread over several processes."""
-    import time
-
-    import jax
-
     fs = model_free_set(options)
     truth = fit_lm(compiled, fs, cfg, log=lambda *_: None)
     shape = residual_shape(compiled, truth["full"])
-    sim = jax.jit(lambda v: problem.simulate_batch(F.full_dict(v), compiled.batch)[0])
+    sim = path_simulator(problem, compiled)
     clean = np.asarray(sim(truth["full"]))
     x_true = truth["x"]
     kinds = KINDS + (BOOT_KINDS if bootstrap else ())
